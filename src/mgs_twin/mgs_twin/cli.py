@@ -5,7 +5,7 @@
             [--processes] [--rate X] [--domain N] [--topics T ...] [--exclude-topics T ...]
     mgs diagnose BAG [--out DIR] [--no-figures]
     mgs bag info BAG
-    mgs bag recover BAG
+    mgs bag recover BAG [--no-keep-original]
     mgs replay BAG [--rate X] [--clock [HZ]] [--clock-topics-all] [--topics T ...]
                [--remap OLD:=NEW ...] [--loop] [--start-offset S] [--playback-duration S]
                [--playback-until-sec S] [--start-paused] [--wait-for-subscribers S] [--domain N]
@@ -60,8 +60,11 @@ def _parser() -> argparse.ArgumentParser:
     bsub = b.add_subparsers(dest="bag_verb", required=True)
     bi = bsub.add_parser("info", help="topics, types, counts, duration, the stored scenario")
     bi.add_argument("bag", type=Path)
-    br = bsub.add_parser("recover", help="make a bag whose writer was killed readable again")
+    br = bsub.add_parser("recover", help="make a damaged bag (killed writer, cut or flipped "
+                         "bytes, bad metadata.yaml) readable again; never while it is written")
     br.add_argument("bag", type=Path)
+    br.add_argument("--no-keep-original", dest="keep_original", action="store_false",
+                    help="delete the damaged originals (default: kept as <file>.broken)")
 
     rp = sub.add_parser("replay", help="republish a bag with /clock (ros2 bag play conventions)")
     rp.add_argument("bag", type=Path)
@@ -166,10 +169,8 @@ def main(argv: Optional[List[str]] = None) -> int:
                 print("  " + stored.get("scenario", "").strip().replace("\n", "\n  "))
             return 0
         if a.verb == "bag" and a.bag_verb == "recover":
-            from .bag import recover
-            rep = recover(a.bag)
-            print(f"recovered {rep.messages_recovered} messages into {a.bag}"
-                  f"{' (' + ', '.join(map(str, rep.repaired)) + ' repaired)' if rep.repaired else ' (nothing to repair)'}")
+            from .bag import format_recovery, recover
+            print(format_recovery(recover(a.bag, keep_original=a.keep_original)))
             return 0
         if a.verb == "replay":
             from .replay import PlayOptions, format_report, replay_bag

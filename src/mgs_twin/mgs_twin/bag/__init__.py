@@ -10,12 +10,16 @@ info(bag_dir) -> BagInfo ; check_metadata(BagInfo) -> list[str] ; format_info(Ba
 read_messages(bag_dir, topics=None) -> Iterator[BagMessage]
 decode_messages(bag_dir, topics=None) -> Iterator[(BagMessage, object)]
 deserialize(type_name, data, schema_text=None) -> object
-recover(bag_dir, *, keep_original=False) -> RecoveryReport
+recover(bag_dir, *, keep_original=True) -> RecoveryReport ; format_recovery(report) -> str
+BagLock(bag_dir, purpose) ; lock_holder(bag_dir) -> str | None   (the writer's lock)
+Scanner(path): record-level scan of a damaged .mcap (salvage.py)
 load_schema(type_name) -> MessageSchema ; QosProfileSpec
-Errors: BagError > NotABagError, CorruptBagError, BagWriteError, UnknownTypeError, TopicError.
+Errors: BagError > NotABagError, CorruptBagError, BagWriteError, BagInUseError,
+UnknownTypeError, TopicError.
 """
 from .errors import (
     BagError,
+    BagInUseError,
     BagWriteError,
     CorruptBagError,
     NotABagError,
@@ -34,12 +38,15 @@ from .info import (
 )
 from .metadata import QosProfileSpec, read_metadata_yaml
 from .reader import BagMessage, bag_files, decode_messages, deserialize, message_class, read_messages
-from .recover import RecoveryReport, has_summary, recover
+from .lock import BagLock, lock_holder
+from .recover import FileRecovery, RecoveryReport, format_recovery, has_summary, recover
+from .salvage import Scanner
 from .schemas import MessageSchema, load_schema
 from .writer import BagWriter, WriterOptions
 
 __all__ = [
-    "BagError", "BagInfo", "BagMessage", "BagWriteError", "BagWriter", "CorruptBagError",
+    "BagError", "BagInUseError", "BagLock", "FileRecovery", "Scanner", "format_recovery",
+    "lock_holder", "BagInfo", "BagMessage", "BagWriteError", "BagWriter", "CorruptBagError",
     "FileInfo", "MGS_METADATA_NAME", "MessageSchema", "NotABagError", "QosProfileSpec",
     "ROSBAG2_METADATA_NAME", "RecoveryReport", "TopicError", "TopicInfo", "UnknownTypeError",
     "WriterOptions", "bag_files", "check_metadata", "decode_messages", "deserialize",

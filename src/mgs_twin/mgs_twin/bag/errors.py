@@ -44,3 +44,7 @@ class UnknownTypeError(BagError):
 
 class TopicError(BagError):
     """A topic was written before it was added, or added twice with another type."""
+
+
+class BagInUseError(BagError):
+    """The bag is being written: another process holds its lock (see :mod:`.lock`)."""

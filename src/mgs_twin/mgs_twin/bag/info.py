@@ -11,6 +11,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import yaml
 from mcap.reader import make_reader
 
 from .errors import CorruptBagError
@@ -26,8 +27,10 @@ MGS_METADATA_NAME = "mgs_twin"
 @dataclass(frozen=True)
 class TopicInfo:
     """A recorded topic: ``name``, ``type`` (``pkg/msg/Type``), ``message_count``
-    [messages], ``type_hash`` (``RIHS01_...``), ``qos`` (offered profiles) and
-    ``schema_text`` (stored ``ros2msg`` definition)."""
+    [messages], ``type_hash`` (``RIHS01_...``), ``qos`` (offered profiles),
+    ``schema_text`` (stored ``ros2msg`` definition) and ``qos_yaml`` (the
+    channel's ``offered_qos_profiles`` text exactly as stored: what a rewrite
+    copies, so every QoS field round-trips to the byte)."""
 
     name: str
     type: str
@@ -35,6 +38,7 @@ class TopicInfo:
     type_hash: str
     qos: tuple[QosProfileSpec, ...]
     schema_text: str
+    qos_yaml: str = ""
 
 
 @dataclass(frozen=True)
@@ -114,13 +118,20 @@ def _file_info(path: Path, rel: str) -> tuple[FileInfo, list[TopicInfo], dict[st
     topics = []
     for cid, channel in summary.channels.items():
         schema = summary.schemas.get(channel.schema_id)
+        qos_text = channel.metadata.get("offered_qos_profiles", "")
+        try:
+            qos = tuple(qos_from_yaml(qos_text))
+        except (yaml.YAMLError, ValueError, KeyError, TypeError, AttributeError) as exc:
+            raise CorruptBagError(path, f"topic {channel.topic}: offered_qos_profiles "
+                                  f"unreadable ({type(exc).__name__}: {exc})") from None
         topics.append(TopicInfo(
             name=channel.topic,
             type=schema.name if schema else "",
             message_count=counts.get(cid, 0),
             type_hash=channel.metadata.get("topic_type_hash", ""),
-            qos=tuple(qos_from_yaml(channel.metadata.get("offered_qos_profiles", ""))),
+            qos=qos,
             schema_text=schema.data.decode("utf-8", "replace") if schema else "",
+            qos_yaml=qos_text,
         ))
     kinds = sorted({c.compression or "none" for c in summary.chunk_indexes}) or ["none"]
     finfo = FileInfo(
@@ -135,21 +146,24 @@ def _file_info(path: Path, rel: str) -> tuple[FileInfo, list[TopicInfo], dict[st
     return finfo, topics, metadata
 
 
-def info(bag_dir: str | Path) -> BagInfo:
+def info(bag_dir: str | Path, *, strict: bool = True) -> BagInfo:
     """Summarize a bag folder from its MCAP summaries.
+
+    ``strict=False`` lists the files without ``metadata.yaml`` when that cannot
+    be read (see :func:`.reader.bag_files`).
 
     Raises
     ------
     NotABagError
         Not a bag folder.
     CorruptBagError
-        A file is truncated (no summary: use :func:`.recover`) or unreadable.
+        A file is truncated (no summary: use ``mgs bag recover``) or unreadable.
     """
     root = Path(bag_dir)
     files: list[FileInfo] = []
     topics: dict[str, TopicInfo] = {}
     metadata: dict[str, dict[str, str]] = {}
-    for path in bag_files(root):
+    for path in bag_files(root, strict=strict):
         finfo, ftopics, fmeta = _file_info(path, path.name)
         files.append(finfo)
         for t in ftopics:
@@ -161,7 +175,7 @@ def info(bag_dir: str | Path) -> BagInfo:
                                       f"{old.type} in an earlier file")
             else:
                 topics[t.name] = TopicInfo(old.name, old.type, old.message_count + t.message_count,
-                                           old.type_hash, old.qos, old.schema_text)
+                                           old.type_hash, old.qos, old.schema_text, old.qos_yaml)
         for name, record in fmeta.items():
             metadata.setdefault(name, record)
     filled = [f for f in files if f.message_count]
@@ -186,13 +200,20 @@ def check_metadata(bag: BagInfo) -> list[str]:
         if claimed != actual:
             problems.append(f"{what}: metadata.yaml says {claimed!r}, files hold {actual!r}")
 
+    def sub(key: str, inner: str) -> Any:
+        value = meta.get(key)
+        return value.get(inner) if isinstance(value, dict) else value
+
     same("message_count", meta.get("message_count"), bag.message_count)
-    same("starting_time", (meta.get("starting_time") or {}).get("nanoseconds_since_epoch"),
-         bag.start_ns)
-    same("duration", (meta.get("duration") or {}).get("nanoseconds"), bag.duration_ns)
+    same("starting_time", sub("starting_time", "nanoseconds_since_epoch"), bag.start_ns)
+    same("duration", sub("duration", "nanoseconds"), bag.duration_ns)
     same("relative_file_paths", meta.get("relative_file_paths"), [f.path for f in bag.files])
-    claimed = {t["topic_metadata"]["name"]: (t["topic_metadata"]["type"], t["message_count"])
-               for t in meta.get("topics_with_message_count") or []}
+    try:
+        claimed = {t["topic_metadata"]["name"]: (t["topic_metadata"]["type"], t["message_count"])
+                   for t in meta.get("topics_with_message_count") or []}
+    except (KeyError, TypeError) as exc:
+        raise CorruptBagError(path, f"topics_with_message_count unreadable ({type(exc).__name__}: "
+                              f"{exc})") from None
     actual = {t.name: (t.type, t.message_count) for t in bag.topics.values()}
     same("topics (type, count)", claimed, actual)
     return problems

@@ -52,6 +52,10 @@ ROS_DISTRO = "jazzy"
 INFINITE_SEC = 9223372036
 INFINITE_NSEC = 854775807
 INFINITE_NS = INFINITE_SEC * 1_000_000_000 + INFINITE_NSEC
+#: The "infinite" duration as rosbag2 before Iron (metadata v4-v8) wrote it:
+#: {sec: INT32_MAX, nsec: UINT32_MAX} (rmw_time_t of RMW_QOS_DURATION_INFINITE
+#: then).  Read as infinite, not as 2147483651.294967295 s.
+LEGACY_INFINITE = (2147483647, 4294967295)
 
 _HISTORY = ("system_default", "keep_last", "keep_all", "unknown")
 _RELIABILITY = ("system_default", "reliable", "best_effort", "unknown", "best_available")
@@ -151,7 +155,13 @@ class QosProfileSpec:
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> "QosProfileSpec":
-        """Inverse of :meth:`to_dict` (also accepts rosbag2 v8 integer enums)."""
+        """Inverse of :meth:`to_dict` (also accepts rosbag2 v8 integer enums and the
+        legacy infinite duration :data:`LEGACY_INFINITE`).
+
+        A profile read from an older bag is equal in meaning, not in text, to
+        what :meth:`to_dict` writes back: rewriting a bag (``recover``) copies
+        the stored text (``TopicInfo.qos_yaml``), never this round trip.
+        """
         def enum(key: str, names: Sequence[str]) -> str:
             value = d[key]
             if isinstance(value, int):  # rosbag2 <= v8 stores the rmw enum value
@@ -159,7 +169,10 @@ class QosProfileSpec:
             return str(value).lower()
 
         def dur(key: str) -> int:
-            return int(d[key]["sec"]) * 1_000_000_000 + int(d[key]["nsec"])
+            sec, nsec = int(d[key]["sec"]), int(d[key]["nsec"])
+            if (sec, nsec) == LEGACY_INFINITE or (sec, nsec) == (INFINITE_SEC, INFINITE_NSEC):
+                return INFINITE_NS
+            return sec * 1_000_000_000 + nsec
 
         return cls(
             history=enum("history", _HISTORY),
@@ -219,6 +232,16 @@ class FileEntry:
     message_count: int = 0
 
 
+def _qos_list(text: str) -> Any:
+    """The v9 list form of channel QoS text ([] when empty or not YAML)."""
+    if not text:
+        return []
+    try:
+        return yaml.safe_load(text)
+    except yaml.YAMLError:
+        return []
+
+
 def build_metadata(topics: Sequence[TopicEntry], files: Sequence[FileEntry]) -> dict[str, Any]:
     """The ``rosbag2_bagfile_information`` mapping (module docstring).
 
@@ -240,7 +263,7 @@ def build_metadata(topics: Sequence[TopicEntry], files: Sequence[FileEntry]) -> 
                     "name": t.name,
                     "type": t.type,
                     "serialization_format": "cdr",
-                    "offered_qos_profiles": yaml.safe_load(t.qos_yaml) if t.qos_yaml else [],
+                    "offered_qos_profiles": _qos_list(t.qos_yaml),
                     "type_description_hash": t.type_hash,
                 },
                 "message_count": t.message_count,
@@ -303,9 +326,13 @@ def read_metadata_yaml(bag_dir: str | Path) -> dict[str, Any]:
     try:
         doc = yaml.safe_load(path.read_text(encoding="utf-8"))
     except (OSError, UnicodeDecodeError, yaml.YAMLError) as exc:
-        raise CorruptBagError(path, f"cannot read metadata: {exc}") from None
+        raise CorruptBagError(path, f"cannot read metadata: {exc} (`mgs bag recover "
+                              f"{path.parent}` regenerates it)") from None
+    except RecursionError:
+        raise CorruptBagError(path, "cannot read metadata: nested too deeply") from None
     if not isinstance(doc, dict) or "rosbag2_bagfile_information" not in doc:
-        raise CorruptBagError(path, "no 'rosbag2_bagfile_information' key")
+        raise CorruptBagError(path, "no 'rosbag2_bagfile_information' key "
+                              f"(`mgs bag recover {path.parent}` regenerates it)")
     info = doc["rosbag2_bagfile_information"]
     if not isinstance(info, dict):
         raise CorruptBagError(path, "'rosbag2_bagfile_information' is not a mapping")

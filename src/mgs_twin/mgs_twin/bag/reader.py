@@ -56,19 +56,20 @@ def _split_key(path: Path) -> tuple[int, str]:
     return (int(match.group(1)) if match else -1, path.name)
 
 
-def bag_files(bag_dir: str | Path) -> list[Path]:
+def bag_files(bag_dir: str | Path, *, strict: bool = True) -> list[Path]:
     """The ``.mcap`` files of a bag folder, in split order.
 
     Uses ``relative_file_paths`` of ``metadata.yaml`` when it exists and all
     listed files exist; otherwise every ``*.mcap`` in the folder, ordered by
-    the ``_<i>`` suffix.
+    the ``_<i>`` suffix.  With ``strict=False`` an unreadable ``metadata.yaml``
+    counts as absent (recover, which regenerates it).
 
     Raises
     ------
     NotABagError
         The path does not exist, is not a folder, or holds no ``.mcap`` file.
     CorruptBagError
-        ``metadata.yaml`` exists but cannot be parsed.
+        ``metadata.yaml`` exists but cannot be parsed (``strict`` only).
     """
     path = Path(bag_dir)
     if not path.exists():
@@ -77,9 +78,15 @@ def bag_files(bag_dir: str | Path) -> list[Path]:
         raise NotABagError(path, "is not a bag folder (a bag is a folder with metadata.yaml "
                            "and .mcap files)")
     if (path / METADATA_FILENAME).exists():
-        info = read_metadata_yaml(path)
-        listed = [path / p for p in info.get("relative_file_paths") or []]
-        if listed and all(p.is_file() for p in listed):
+        try:
+            info = read_metadata_yaml(path)
+        except CorruptBagError:
+            if strict:
+                raise
+            info = {}
+        listed = info.get("relative_file_paths")
+        listed = [path / p for p in listed if isinstance(p, str)] if isinstance(listed, list) else []
+        if listed and all(p.is_file() and p.suffix == ".mcap" for p in listed):
             return listed
     found = sorted((p for p in path.glob("*.mcap") if p.is_file()), key=_split_key)
     if not found:
@@ -96,12 +103,19 @@ def read_summary(path: Path, reader: Any) -> Any:
     try:
         summary = reader.get_summary()
     except MCAP_READ_ERRORS as exc:
-        raise CorruptBagError(path, "no readable summary or footer (truncated file, writer "
-                              f"killed?); run recover() first ({type(exc).__name__}: {exc})"
-                              ) from None
-    if summary is None or summary.statistics is None:
-        raise CorruptBagError(path, "no summary (writer killed?); run recover() first")
-    return summary
+        summary, why = None, f"no readable summary or footer ({type(exc).__name__}: {exc})"
+    else:
+        why = "no summary" if summary is None or summary.statistics is None else None
+    if why is None:
+        return summary
+    from .lock import lock_holder
+
+    holder = lock_holder(path.parent)
+    if holder is not None:
+        raise CorruptBagError(path, f"{why}: the bag is being written ({holder} holds its "
+                              "lock); the summary comes when the writer closes")
+    raise CorruptBagError(path, f"{why} (a truncated file, a killed writer?); run "
+                          f"`mgs bag recover {path.parent}` first")
 
 
 def _file_messages(path: Path, topics: Iterable[str] | None,

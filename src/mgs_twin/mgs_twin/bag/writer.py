@@ -35,6 +35,7 @@ from mcap.records import MessageIndex
 from mcap.writer import CompressionType, Writer
 
 from .errors import BagWriteError, TopicError
+from .lock import BagLock
 from .info import MGS_METADATA_NAME, ROSBAG2_METADATA_NAME, BagInfo, info
 from .metadata import (
     FileEntry,
@@ -239,6 +240,8 @@ class BagWriter:
             self.path.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
             raise BagWriteError(self.path, f"cannot create bag folder: {exc}") from None
+        # held until close (or a failure): recover refuses a bag that is being written
+        self._lock = BagLock(self.path, "writing")
         self._topics: dict[str, _Topic] = {}
         self._user_metadata: list[tuple[str, dict[str, str]]] = []
         self._files: list[FileEntry] = []
@@ -252,7 +255,11 @@ class BagWriter:
         self._last_flush = time.monotonic()
         self._written = 0             # messages written, all topics
         self._durable = 0             # messages written as of the last fsync
-        self._open_file()
+        try:
+            self._open_file()
+        except BaseException:
+            self._lock.release()
+            raise
 
     # ------------------------------------------------------------------ API
     @property
@@ -268,6 +275,17 @@ class BagWriter:
         for :func:`.recover` to restore.
         """
         return self._durable
+
+    @property
+    def accepted_message_count(self) -> int:
+        """Messages (all topics) :meth:`write` has accepted [messages]; those past
+        :attr:`flushed_message_count` are lost if the process dies now."""
+        return self._written
+
+    @property
+    def failed(self) -> str | None:
+        """Why the writer failed (the OS error), or None."""
+        return self._failed
 
     @property
     def files(self) -> list[Path]:
@@ -386,6 +404,22 @@ class BagWriter:
         self._check_usable()
         self._guard(self._flush_now)
 
+    def flush_if_due(self) -> bool:
+        """Flush when messages wait and ``flush_interval_s`` has passed since the last
+        flush; True if it flushed.
+
+        :meth:`write` checks the interval only when a message comes; a caller whose
+        messages may stop (a stalled run) calls this from a timer in the writing
+        thread, so what was accepted is on disk within ``flush_interval_s`` plus
+        the timer period whatever the traffic (``RecorderNode`` does).
+        """
+        if self._closed or self._failed is not None or self._written == self._durable:
+            return False
+        if time.monotonic() - self._last_flush < self.options.flush_interval_s:
+            return False
+        self.flush()
+        return True
+
     def close(self) -> BagInfo:
         """Finish the last file (summary, footer), write ``metadata.yaml``.
 
@@ -398,7 +432,10 @@ class BagWriter:
             self._check_usable()
             self._guard(self._finish_file)
             self._closed = True
-            write_metadata_yaml(self.path, self._metadata())
+            try:
+                write_metadata_yaml(self.path, self._metadata())
+            finally:
+                self._lock.release()
         return info(self.path)
 
     def __enter__(self) -> "BagWriter":
@@ -428,12 +465,14 @@ class BagWriter:
             raise BagWriteError(self._current_path(), f"write failed: {exc}") from None
 
     def _abandon(self) -> None:
-        """Release the file after a failure (what reached the disk stays recoverable)."""
+        """Release the file and the lock after a failure (what reached the disk stays
+        recoverable, by ``mgs bag recover`` at once)."""
         if self._stream is not None and not self._stream.closed:
             try:
                 self._stream.close()
             except OSError:
                 pass
+        self._lock.release()
 
     def _open_file(self) -> None:
         rel = f"{self._name}_{len(self._files)}.mcap"
@@ -442,6 +481,7 @@ class BagWriter:
             self._stream = open(path, "xb")
         except OSError as exc:
             self._failed = str(exc)
+            self._lock.release()
             raise BagWriteError(path, f"cannot create file: {exc}") from None
         self._files.append(FileEntry(rel))
         self._guard(_fsync_dir, self.path)
