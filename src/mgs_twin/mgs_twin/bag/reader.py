@@ -10,17 +10,18 @@ from __future__ import annotations
 
 import heapq
 import importlib
+import logging
 import re
 import struct
 from pathlib import Path
-from typing import Any, Iterable, Iterator, NamedTuple
+from typing import Any, Callable, Iterable, Iterator, NamedTuple
 
 from mcap.exceptions import McapError
 from mcap.reader import make_reader
 
 from .errors import CorruptBagError, NotABagError, UnknownTypeError
 from .metadata import METADATA_FILENAME, read_metadata_yaml
-from .schemas import split_type_name
+from .schemas import split_interface_name
 
 try:
     from zstandard import ZstdError
@@ -33,6 +34,7 @@ except ImportError:  # pragma: no cover - zstandard is pinned in the requirement
 MCAP_READ_ERRORS = (McapError, struct.error, EOFError, ValueError, KeyError, OSError,
                     UnicodeDecodeError, ZstdError, RuntimeError)
 
+_log = logging.getLogger(__name__)
 _SPLIT_INDEX_RE = re.compile(r"_(\d+)\.mcap$")
 
 
@@ -174,9 +176,15 @@ def message_class(type_name: str) -> type:
     UnknownTypeError
         The package's Python module is not installed or lacks the type.
     """
-    pkg, type_ = split_type_name(type_name)
+    pkg, ns, type_ = split_interface_name(type_name)
     try:
-        return getattr(importlib.import_module(f"{pkg}.msg"), type_)
+        module = importlib.import_module(f"{pkg}.{ns}")
+        if hasattr(module, type_):
+            return getattr(module, type_)
+        for part, attr in (("_Request", "Request"), ("_Response", "Response"), ("_Event", "Event")):
+            if ns == "srv" and type_.endswith(part):   # rosidl: X.Request, X.Response, X.Event
+                return getattr(getattr(module, type_[:-len(part)]), attr)
+        return getattr(module, type_)
     except (ImportError, AttributeError) as exc:
         raise UnknownTypeError(type_name, f"no installed Python class: {exc}") from None
 
@@ -211,12 +219,26 @@ def deserialize(type_name: str, data: bytes, schema_text: str | None = None) -> 
         raise CorruptBagError(type_name, f"message does not decode: {exc}") from None
 
 
-def _deserialize_dynamic(type_name: str, data: bytes, schema_text: str) -> Any:
+_SERVICE_PART_RE = re.compile(r"\b([A-Za-z][A-Za-z0-9]*)_(Request|Response|Event)\b")
+
+
+def _camel_service_names(type_name: str, schema_text: str) -> tuple[str, str]:
+    pkg, ns, type_ = split_interface_name(type_name)
+    if ns != "srv" and not _SERVICE_PART_RE.search(schema_text):
+        return type_name, schema_text
+    camel = _SERVICE_PART_RE.sub(r"\1\2", type_)
+    return f"{pkg}/msg/{camel}", _SERVICE_PART_RE.sub(r"\1\2", schema_text)
+
+
+def _deserialize_dynamic(type_name: str, data: bytes | None, schema_text: str) -> Any:
     from mcap_ros2._dynamic import generate_dynamic
 
     key = (type_name, schema_text)
     decoder = _dynamic_cache.get(key)
     if decoder is None:
+        # mcap-ros2-support's parser accepts only CamelCase names: a service's
+        # X_Request / X_Response / X_Event become XRequest ... for it (same fields)
+        type_name, schema_text = _camel_service_names(type_name, schema_text)
         try:
             decoders = generate_dynamic(type_name, schema_text)
         except Exception as exc:  # noqa: BLE001 - parser raises various errors
@@ -224,20 +246,63 @@ def _deserialize_dynamic(type_name: str, data: bytes, schema_text: str) -> Any:
         if type_name not in decoders:
             raise UnknownTypeError(type_name, "stored schema does not define the type")
         decoder = _dynamic_cache[key] = decoders[type_name]
+    if data is None:
+        return None
     try:
         return decoder(data)
     except Exception as exc:  # noqa: BLE001 - CDR reader raises IndexError/struct.error
         raise CorruptBagError(type_name, f"message does not decode: {exc}") from None
 
 
-def decode_messages(bag_dir: str | Path, topics: Iterable[str] | None = None
-                    ) -> Iterator[tuple[BagMessage, Any]]:
+def decoder(type_name: str, schema_text: str | None = None) -> Callable[[bytes], Any]:
+    """A function ``bytes -> object`` for ``type_name`` (as :func:`deserialize` decodes).
+
+    Raises
+    ------
+    UnknownTypeError
+        Neither an installed class nor a stored schema that parses.
+    """
+    try:
+        cls = message_class(type_name)
+    except UnknownTypeError:
+        if schema_text is None:
+            raise
+        _deserialize_dynamic(type_name, None, schema_text)      # builds (or refuses) it
+        return lambda data: _deserialize_dynamic(type_name, data, schema_text)
+    from rclpy.serialization import deserialize_message
+
+    def decode(data: bytes) -> Any:
+        try:
+            return deserialize_message(data, cls)
+        except Exception as exc:  # noqa: BLE001 - rclpy raises a bare RuntimeError-like error
+            raise CorruptBagError(type_name, f"message does not decode: {exc}") from None
+
+    return decode
+
+
+def decode_messages(bag_dir: str | Path, topics: Iterable[str] | None = None,
+                    skipped: dict[str, str] | None = None) -> Iterator[tuple[BagMessage, Any]]:
     """Like :func:`read_messages`, each message paired with its decoded object.
 
-    Installed types decode with rclpy, others from the bag's stored schemas.
+    Installed types decode with rclpy, others from the bag's stored schemas.  A
+    topic that cannot be decoded at all (no installed class and a stored schema
+    that does not parse) is skipped: its name and the reason go into
+    ``skipped`` (when given) and a logged warning, and the other topics are read.
     """
     from .info import info
 
     schemas = {t.name: t.schema_text for t in info(bag_dir).topics.values()}
+    bad = {} if skipped is None else skipped
+    decoders: dict[str, Callable[[bytes], Any]] = {}
     for msg in read_messages(bag_dir, topics):
-        yield msg, deserialize(msg.type, msg.data, schemas.get(msg.topic))
+        if msg.topic in bad:
+            continue
+        decode = decoders.get(msg.topic)
+        if decode is None:
+            try:
+                decode = decoders[msg.topic] = decoder(msg.type, schemas.get(msg.topic))
+            except UnknownTypeError as exc:
+                bad[msg.topic] = f"{msg.type}: {exc.problem}"
+                _log.warning("%s: skipping topic %s: %s", bag_dir, msg.topic, bad[msg.topic])
+                continue
+        yield msg, decode(msg.data)

@@ -41,7 +41,11 @@ PRIMITIVE_TYPES = frozenset({
 })
 
 _NAME = r"[A-Za-z][A-Za-z0-9_]*"
-_TYPE_NAME_RE = re.compile(rf"^({_NAME})/(?:(msg)/)?({_NAME})$")
+_TYPE_NAME_RE = re.compile(rf"^({_NAME})/(?:(msg|srv|action)/)?({_NAME})$")
+#: The message types rosidl generates for a service ``pkg/srv/X``: the request,
+#: the response and (Iron and later) the service event ``X_Event`` that service
+#: introspection publishes on ``<service>/_service_event`` (rosbag2 records them).
+_SERVICE_PARTS = ("_Request", "_Response", "_Event")
 _ARRAY_SUFFIX_RE = re.compile(r"\[[^\]]*\]$")
 _STRING_BOUND_RE = re.compile(r"^(w?string)<=\d+$")
 
@@ -66,17 +70,30 @@ class MessageSchema:
 
 
 def split_type_name(type_name: str) -> tuple[str, str]:
-    """Split ``pkg/msg/Type`` (or ``pkg/Type``) into ``(pkg, Type)``.
+    """Split ``pkg/msg/Type`` (or ``pkg/Type``, ``pkg/srv/Type``) into ``(pkg, Type)``.
 
     Raises
     ------
     UnknownTypeError
-        If the name has neither form.
+        If the name has none of these forms.
     """
-    match = _TYPE_NAME_RE.match(type_name)
+    return split_interface_name(type_name)[::2]
+
+
+def split_interface_name(type_name: str) -> tuple[str, str, str]:
+    """Split ``pkg/msg/Type``, ``pkg/srv/X_Event``, ``pkg/Type`` into ``(pkg, ns, Type)``
+    (``ns`` is "msg" when the name has none).
+
+    Raises
+    ------
+    UnknownTypeError
+        If the name has none of these forms.
+    """
+    match = _TYPE_NAME_RE.match(type_name) if isinstance(type_name, str) else None
     if match is None:
-        raise UnknownTypeError(type_name, "type name must look like 'pkg/msg/Type'")
-    return match.group(1), match.group(3)
+        raise UnknownTypeError(str(type_name), "type name must look like 'pkg/msg/Type' "
+                               "(or 'pkg/srv/Type_Event' for a service event)")
+    return match.group(1), match.group(2) or "msg", match.group(3)
 
 
 def share_directories(package: str) -> list[Path]:
@@ -102,12 +119,44 @@ def share_directories(package: str) -> list[Path]:
     return found
 
 
-def _definition_file(package: str, type_: str, suffix: str) -> Path | None:
+def _definition_file(package: str, type_: str, suffix: str, ns: str = "msg") -> Path | None:
     for share in share_directories(package):
-        path = share / "msg" / f"{type_}{suffix}"
+        path = share / ns / f"{type_}{suffix}"
         if path.is_file():
             return path
     return None
+
+
+def _service_part(type_: str) -> tuple[str, str] | None:
+    """``("X", "_Event")`` for ``X_Event`` (likewise ``_Request``, ``_Response``)."""
+    for part in _SERVICE_PARTS:
+        if type_.endswith(part) and len(type_) > len(part):
+            return type_[:-len(part)], part
+    return None
+
+
+def _service_text(package: str, type_: str) -> str | None:
+    """The ``.msg``-form text of a service's request, response or event type, from the
+    installed ``srv/<X>.srv`` (None when there is none).  The event is rosidl's
+    ``service_msgs/ServiceEventInfo info``, ``X_Request[<=1] request``,
+    ``X_Response[<=1] response`` (rosidl_adapter, service introspection, REP 2012)."""
+    split = _service_part(type_)
+    if split is None:
+        return None
+    base, part = split
+    path = _definition_file(package, base, ".srv", "srv")
+    if path is None:
+        return None
+    text = path.read_text(encoding="utf-8")
+    request, sep, response = text.partition("\n---")
+    if not sep and text.startswith("---"):
+        request, response = "", text[3:]
+    if part == "_Request":
+        return request.rstrip("\n") + ("\n" if request.strip() else "")
+    if part == "_Response":
+        return response.lstrip("\n")
+    return (f"service_msgs/ServiceEventInfo info\n{base}_Request[<=1] request\n"
+            f"{base}_Response[<=1] response\n")
 
 
 def parse_dependencies(msg_text: str, package: str) -> list[str]:
@@ -146,6 +195,9 @@ def parse_dependencies(msg_text: str, package: str) -> list[str]:
 def _msg_text(package: str, type_: str) -> str:
     path = _definition_file(package, type_, ".msg")
     if path is None:
+        text = _service_text(package, type_)
+        if text is not None:
+            return text
         searched = ", ".join(str(d / "msg") for d in share_directories(package))
         raise UnknownTypeError(
             f"{package}/msg/{type_}", f"no {type_}.msg found (searched {searched})"
@@ -153,15 +205,17 @@ def _msg_text(package: str, type_: str) -> str:
     return path.read_text(encoding="utf-8")
 
 
-def _type_hash(package: str, type_: str) -> str:
-    path = _definition_file(package, type_, ".json")
+def _type_hash(package: str, type_: str, ns: str = "msg") -> str:
+    path = _definition_file(package, type_, ".json", ns)
+    if path is None and ns == "srv" and _service_part(type_) is not None:
+        path = _definition_file(package, _service_part(type_)[0], ".json", "srv")
     if path is None:
         return ""
     try:
         doc = json.loads(path.read_text(encoding="utf-8"))
     except (OSError, ValueError) as exc:
         raise UnknownTypeError(path, f"type description unreadable: {exc}") from None
-    wanted = f"{package}/msg/{type_}"
+    wanted = f"{package}/{ns}/{type_}"
     for entry in doc.get("type_hashes", []):
         if entry.get("type_name") == wanted:
             return str(entry.get("hash_string", ""))
@@ -177,7 +231,10 @@ def full_text(type_name: str, max_depth: int = 50) -> str:
         If the type or one of its dependencies has no installed ``.msg``, or
         the dependencies nest deeper than ``max_depth`` (a cycle).
     """
-    root_pkg, root_type = split_type_name(type_name)
+    root_pkg, root_ns, root_type = split_interface_name(type_name)
+    if root_ns == "srv" and _service_part(root_type) is None:
+        raise UnknownTypeError(type_name, "a service is not a message type; its request, "
+                               "response and event are (pkg/srv/X_Request, _Response, _Event)")
     seen: set[str] = set()
 
     def append(pkg: str, type_: str, depth: int) -> str:
@@ -199,7 +256,8 @@ def full_text(type_name: str, max_depth: int = 50) -> str:
 
 @functools.lru_cache(maxsize=None)
 def load_schema(type_name: str) -> MessageSchema:
-    """Schema text and type hash of an installed message type ``pkg/msg/Type``."""
-    pkg, type_ = split_type_name(type_name)
-    canonical = f"{pkg}/msg/{type_}"
-    return MessageSchema(canonical, full_text(canonical), _type_hash(pkg, type_))
+    """Schema text and type hash of an installed message type ``pkg/msg/Type``, or of a
+    service's ``pkg/srv/X_Request``, ``_Response`` or ``_Event`` (from ``X.srv``)."""
+    pkg, ns, type_ = split_interface_name(type_name)
+    canonical = f"{pkg}/{'srv' if ns == 'srv' else 'msg'}/{type_}"
+    return MessageSchema(canonical, full_text(canonical), _type_hash(pkg, type_, ns))
