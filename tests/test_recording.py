@@ -246,9 +246,13 @@ def test_unwritable_bag_stops_the_run_naming_the_recorder(tmp_path, domain_id):
     assert m, p.stdout
     assert float(m.group(1)) < 2.0                           # stopped, did not run on unrecorded
     assert m.group(2).endswith("limited_0.mcap")
+    # the run says what is on disk, not what it accepted (issue 14: 1,756 printed, 874 there)
+    d = re.search(r"NOT closed: (\d+) messages on disk of (\d+) accepted", p.stdout)
+    assert d, p.stdout
     assert cli.main(["bag", "recover", str(bag_dir)]) == 0
     counts = info(bag_dir).counts
     assert all(counts[t] > 100 for t in STEP_TOPICS)
+    assert sum(counts.values()) == int(d.group(1)) <= int(d.group(2))
 
 
 def test_bag_path_that_is_a_file_is_refused(tmp_path, domain_id, capsys):

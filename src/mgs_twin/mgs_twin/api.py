@@ -121,6 +121,9 @@ class RunReport:
     counts: Dict[str, int]
     windows: List[Any]
     final_state: Any = None
+    #: messages on disk when the bag could not be closed (what ``mgs bag recover``
+    #: gives back); None when it was closed (then ``counts`` are on disk)
+    on_disk: Optional[int] = None
 
 
 def run_twin(scenario: Scenario, *, bag_dir: Optional[Path] = None, record: bool = True,
@@ -208,11 +211,18 @@ def run_twin(scenario: Scenario, *, bag_dir: Optional[Path] = None, record: bool
             except Exception as exc:  # noqa: BLE001 - report, keep what was recorded
                 log(f"closing the bag failed: {exc}")
     counts = dict(rec.writer.counts) if record and rec is not None else {}
+    on_disk = None
+    if record and rec is not None and rec.info is None:     # not closed: count what is there
+        from .bag import BagError, messages_on_disk
+        try:
+            on_disk = messages_on_disk(bag_dir)
+        except BagError:
+            on_disk = 0
     state = made["state"].latest("drivetrain") if made.get("state") else None
     return RunReport(ok=result.ok, message=result.message, wall_s=result.wall_s, sim_s=result.end_ns * 1e-9,
                      bag_dir=bag_dir if record else None, counts=counts,
                      windows=list(made["monitor"].results) if "monitor" in made else [],
-                     final_state=state)
+                     final_state=state, on_disk=on_disk)
 
 
 def diagnose_bag(bag_dir: Path, out_dir: Optional[Path] = None, figures: bool = True,

@@ -133,7 +133,11 @@ def _run(a) -> int:
               f"{st.input_torque:.2f} N*m, output torque {st.output_torque:.2f} N*m, mesh force "
               f"{st.mesh_force:.1f} N, mesh stiffness {st.mesh_stiffness:.3g} N/m, DTE {st.dte * 1e6:.2f} um")
     print(summarize(rep.windows))
-    if rep.bag_dir is not None:
+    if rep.bag_dir is not None and rep.on_disk is not None:
+        n = sum(rep.counts.values())
+        print(f"bag: {rep.bag_dir} NOT closed: {rep.on_disk} messages on disk of {n} accepted; "
+              f"`mgs bag recover {rep.bag_dir}` makes them readable")
+    elif rep.bag_dir is not None:
         n = sum(rep.counts.values())
         print(f"bag: {rep.bag_dir} ({n} messages on {len(rep.counts)} topics); "
               f"`mgs diagnose {rep.bag_dir}` writes its report")

@@ -12,8 +12,16 @@ topics it records ``/clock``, the monitor's indicators and ``/diagnostics``
 A bag that cannot be written (full disk, read-only folder, a file size
 limit) fails the recorder, and with it the run: the coordinator ends the run
 with an error naming the recorder and the file (tests/test_recording.py);
-what was flushed before stays recoverable (``mgs bag recover``).  A twin
+what was flushed before stays recoverable (``mgs bag recover``), and the run
+reports how many messages are on disk beside how many were accepted.  A twin
 never runs unrecorded.
+
+Bounded loss: the writer flushes (ends the chunk, writes, ``fsync``) every
+``flush_interval_s`` (0.5 s wall) when messages come, and a steady-clock
+timer of this node calls :meth:`BagWriter.flush_if_due` every half interval
+when they stop, so every message accepted more than 0.75 s of wall time ago
+is on disk; a kill or a full disk loses at most those younger than that
+(and, of a half-written chunk, recover still reads every complete record).
 
 Any other topic can be recorded beside (``record_topics``: name -> installed
 type), stamped with the simulated time the recorder has reached.
@@ -37,7 +45,8 @@ from rosgraph_msgs.msg import Clock
 
 from .bag import BagWriter, QosProfileSpec
 from .conversions import PORTS, type_name
-from .lockstep import CONTROL_QOS, DEFAULT_WINDOW_STEPS, ListenerNode, data_qos, decode_stamp
+from .lockstep import (CONTROL_QOS, DEFAULT_WINDOW_STEPS, ListenerNode, data_qos, decode_stamp,
+                       steady_clock)
 
 #: Non-lock-step topics recorded as they arrive: name -> (type, QoS).
 EXTRA_TOPICS = {
@@ -85,6 +94,17 @@ class RecorderNode(ListenerNode):
         self._sim_now = 0
         for topic, tname in dict(record_topics).items():
             self._record_named(topic, tname, ns)
+        # what was accepted is on disk within 1.5 flush intervals, even when messages stop
+        # (a stalled run): the writer flushes on a write only (bag/writer.py)
+        self._flush_timer = self.create_timer(flush_interval_s / 2, self._flush_due,
+                                              clock=steady_clock())
+
+    def _flush_due(self) -> None:
+        if self.info is None and not self.failed:
+            try:
+                self.writer.flush_if_due()
+            except Exception as exc:  # noqa: BLE001 - the run must stop, naming the bag
+                self.fail(f"cannot record to {self.bag_dir}: {exc}")
 
     def _record_named(self, topic: str, type_name: str, ns: str) -> None:
         """Record ``topic`` (any installed type, named on the command line) as it

@@ -39,14 +39,15 @@ from .info import (
 from .metadata import QosProfileSpec, read_metadata_yaml
 from .reader import BagMessage, bag_files, decode_messages, deserialize, message_class, read_messages
 from .lock import BagLock, lock_holder
-from .recover import FileRecovery, RecoveryReport, format_recovery, has_summary, recover
+from .recover import (FileRecovery, RecoveryReport, format_recovery, has_summary,
+                      messages_on_disk, recover)
 from .salvage import Scanner
 from .schemas import MessageSchema, load_schema
 from .writer import BagWriter, WriterOptions
 
 __all__ = [
     "BagError", "BagInUseError", "BagLock", "FileRecovery", "Scanner", "format_recovery",
-    "lock_holder", "BagInfo", "BagMessage", "BagWriteError", "BagWriter", "CorruptBagError",
+    "lock_holder", "messages_on_disk", "BagInfo", "BagMessage", "BagWriteError", "BagWriter", "CorruptBagError",
     "FileInfo", "MGS_METADATA_NAME", "MessageSchema", "NotABagError", "QosProfileSpec",
     "ROSBAG2_METADATA_NAME", "RecoveryReport", "TopicError", "TopicInfo", "UnknownTypeError",
     "WriterOptions", "bag_files", "check_metadata", "decode_messages", "deserialize",

@@ -375,6 +375,23 @@ def recover(bag_dir: str | Path, *, keep_original: bool = True) -> RecoveryRepor
                           tuple(results), what, backups)
 
 
+def messages_on_disk(bag_dir: str | Path) -> int:
+    """Messages :func:`recover` would give back from the bag as it is on disk now
+    [messages]: the summaries' counts of intact files, a record-level scan of the
+    others.  Reads only (no lock): what a run that failed mid-write reports."""
+    total = 0
+    for path in bag_files(bag_dir, strict=False):
+        summary = _summary_intact(path)
+        if summary is not None:
+            total += summary.statistics.message_count
+            continue
+        try:
+            total += _scan_only(path, None).stats.messages
+        except CorruptBagError:
+            pass
+    return total
+
+
 def format_recovery(rep: RecoveryReport) -> str:
     """The report in words, one line per file and one for ``metadata.yaml``."""
     if not rep.changed:
@@ -403,4 +420,5 @@ def format_recovery(rep: RecoveryReport) -> str:
     return "\n".join(lines)
 
 
-__all__ = ["FileRecovery", "RecoveryReport", "format_recovery", "has_summary", "recover"]
+__all__ = ["FileRecovery", "RecoveryReport", "format_recovery", "has_summary", "messages_on_disk",
+           "recover"]
