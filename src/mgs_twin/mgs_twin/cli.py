@@ -8,7 +8,8 @@
     mgs bag recover BAG [--no-keep-original]
     mgs replay BAG [--rate X] [--clock [HZ]] [--clock-topics-all] [--topics T ...]
                [--remap OLD:=NEW ...] [--loop] [--start-offset S] [--playback-duration S]
-               [--playback-until-sec S] [--start-paused] [--wait-for-subscribers S] [--domain N]
+               [--playback-until-sec S] [--start-paused] [--wait-for-subscribers S]
+               [--wait-for-all-acked S] [--domain N]
     mgs rerun BAG
     mgs sweep [--out DIR] [--duration S]
     mgs scenarios
@@ -85,6 +86,9 @@ def _parser() -> argparse.ArgumentParser:
                     help="start paused (services ~/resume, ~/play_next of /mgs_player)")
     rp.add_argument("--wait-for-subscribers", type=float, default=0.0, metavar="S",
                     help="wait up to S s for a subscriber on every played topic")
+    rp.add_argument("--wait-for-all-acked", type=float, default=10.0, metavar="S",
+                    help="at the end, wait up to S s until every reliable subscriber has "
+                    "acknowledged every message (default 10; 0: do not wait)")
     rp.add_argument("--domain", type=int, metavar="N", help="ROS domain id (default: ROS_DOMAIN_ID)")
 
     rr = sub.add_parser("rerun", help="re-run a bag's stored scenario (batch) and compare with it")
@@ -182,9 +186,11 @@ def main(argv: Optional[List[str]] = None) -> int:
                                topics=a.topics, remap=a.remap, loop=a.loop,
                                start_offset_s=a.start_offset, playback_duration_s=a.playback_duration,
                                playback_until_s=a.playback_until, start_paused=a.start_paused,
-                               wait_for_subscribers_s=a.wait_for_subscribers)
-            print(format_report(replay_bag(a.bag, opts, domain_id=a.domain)), flush=True)
-            return 0
+                               wait_for_subscribers_s=a.wait_for_subscribers,
+                               wait_for_all_acked_s=a.wait_for_all_acked)
+            played = replay_bag(a.bag, opts, domain_id=a.domain)
+            print(format_report(played), flush=True)
+            return 1 if played.unconfirmed else 0
         if a.verb == "rerun":
             from .rerun import format_rerun, rerun_bag
             rep = rerun_bag(a.bag)

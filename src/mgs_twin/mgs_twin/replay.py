@@ -22,7 +22,19 @@ twin brings its own, matching the ``ros2 bag play`` options that matter here:
                             for the twin's bags: the simulated time); with
                             ``--playback-duration``, the earlier end holds
 ``--start-paused``          start paused (resume or step with the services)
+``--wait-for-all-acked S``  at the end, wait up to S s (wall, default 10; 0:
+                            do not wait) until every reliable subscriber has
+                            acknowledged every message, before the publishers
+                            go (``ros2 bag play --wait-for-all-acked``, in s)
 ==========================  ===============================================
+
+Nothing lost at the end: the publishers are destroyed only once every
+matched reliable subscription has acknowledged what was published
+(``Publisher.wait_for_all_acked``) or the timeout has passed; a topic whose
+delivery could not be confirmed is named in the report (``unconfirmed``) and
+``mgs replay`` exits 1.  Before, a slow reader lost the tail: 5,208 of 6,000
+messages reached a keep-all subscriber taking 2 ms a message
+(``tests/test_replay_acked.py``).
 
 Messages are scheduled by **log time** (for the twin's bags: the simulated
 stamp) and published as the stored CDR bytes (``Publisher.publish(bytes)``,
@@ -148,6 +160,8 @@ class PlayOptions:
     start_paused : begin paused
     wait_for_subscribers_s : before playing, wait up to this long [s wall] until
         every played topic has a matched subscription (0 = do not wait)
+    wait_for_all_acked_s : after playing, wait up to this long [s wall] until every
+        reliable subscriber has acknowledged every message (0 = do not wait)
     """
 
     rate: float = 1.0
@@ -161,6 +175,7 @@ class PlayOptions:
     playback_until_s: Optional[float] = None
     start_paused: bool = False
     wait_for_subscribers_s: float = 0.0
+    wait_for_all_acked_s: float = 10.0
 
     def __post_init__(self) -> None:
         def positive(name: str, v) -> None:
@@ -176,6 +191,7 @@ class PlayOptions:
             positive("clock rate [Hz]", self.clock_hz)
         non_negative("start offset [s]", self.start_offset_s)
         non_negative("wait for subscribers [s]", self.wait_for_subscribers_s)
+        non_negative("wait for all acked [s]", self.wait_for_all_acked_s)
         if self.playback_duration_s is not None:
             positive("playback duration [s]", self.playback_duration_s)
         if self.playback_until_s is not None:
@@ -245,6 +261,9 @@ class PlayReport:
     stopped: bool = False
     remapped: Dict[str, str] = field(default_factory=dict)
     seeks: int = 0
+    #: published name -> why its delivery is not confirmed (acknowledgement timeout)
+    unconfirmed: Dict[str, str] = field(default_factory=dict)
+    acked_wait_s: float = 0.0
 
     @property
     def message_count(self) -> int:
@@ -489,6 +508,24 @@ class Player(Node):
                 return missing
             time.sleep(0.02)
 
+    def wait_for_acks(self, timeout_s: float) -> Dict[str, str]:
+        """Wait until every reliable subscriber has acknowledged everything published, at
+        most ``timeout_s`` [s wall] in all; published name -> reason, for each topic
+        not confirmed (best-effort publishers confirm at once: nothing to wait for)."""
+        from rclpy.duration import Duration
+
+        deadline = time.monotonic() + timeout_s
+        pubs = [(self._names[n], p) for n, p in self._pubs.items()]
+        if self._clock_pub is not None:
+            pubs.append((self._clock_name, self._clock_pub))
+        out: Dict[str, str] = {}
+        for name, pub in pubs:
+            remaining = max(0.0, deadline - time.monotonic())
+            if not pub.wait_for_all_acked(Duration(nanoseconds=int(remaining * 1e9))):
+                out[name] = (f"not acknowledged by all {pub.get_subscription_count()} "
+                             f"subscriber(s) within {timeout_s:g} s: the tail may be lost")
+        return out
+
     def _publish_clock(self, t_ns: int) -> None:
         self._clock_pub.publish(Clock(clock=time_msg(t_ns)))
         self.report.clock_messages += 1
@@ -672,7 +709,14 @@ def replay_bag(bag_dir, options: PlayOptions = PlayOptions(), *, domain_id: Opti
         if on_ready is not None:
             on_ready(player)
         try:
-            return player.play()
+            rep = player.play()
+            if options.wait_for_all_acked_s > 0:
+                t_wait = time.monotonic()
+                rep.unconfirmed = player.wait_for_acks(options.wait_for_all_acked_s)
+                rep.acked_wait_s = time.monotonic() - t_wait
+                for name, why in rep.unconfirmed.items():
+                    log(f"replay: {name}: {why}")
+            return rep
         except KeyboardInterrupt:
             player.stop()
             player.report.stopped = True
@@ -704,4 +748,9 @@ def format_report(rep: PlayReport) -> str:
         lines.append(f"  seeks: {rep.seeks}")
     for name, why in rep.skipped_topics.items():
         lines.append(f"  skipped {name}: {why}")
+    for name, why in rep.unconfirmed.items():
+        lines.append(f"  NOT CONFIRMED {name}: {why}")
+    if rep.acked_wait_s and not rep.unconfirmed:
+        lines.append(f"  every reliable subscriber acknowledged every message "
+                     f"({rep.acked_wait_s:.2f} s wait)")
     return "\n".join(lines)
