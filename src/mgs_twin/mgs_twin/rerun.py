@@ -17,9 +17,10 @@ the same software a run is deterministic, so any difference means the
 software (or the machine's floating point) changed: the stored and current
 software versions are reported side by side.
 
-A recorded bag that ends early (a recovered bag of a killed run) is compared
-over the steps it holds; the missing tail is reported, not counted as a
-difference.
+A recorded bag that ends early or has gaps (a recovered bag of a killed run,
+or one whose damaged chunks recover skipped) is compared over the steps it
+holds, matched by stamp; the missing messages are reported, not counted as
+differences.
 """
 from __future__ import annotations
 
@@ -86,7 +87,7 @@ class RerunReport:
 
     @property
     def agrees(self) -> bool:
-        """No differing message over what both hold (a recovered bag that ends early agrees)."""
+        """No differing message over what both hold (a recovered bag with gaps agrees)."""
         return all(t.differing == 0 and t.stamp_mismatch is None for t in self.topics.values())
 
     @property
@@ -234,16 +235,19 @@ def rerun_bag(bag_dir, *, log=print) -> RerunReport:
         type_name = bi.topics[topic].type
         stored_schema = bi.topics[topic].schema_text
         current_schema = load_schema(type_name).text
-        n = min(len(rec), len(new))
-        td = TopicDiff(topic, port, recorded=len(rec), rerun=len(new), compared=n)
+        # matched by stamp (one message per port and step): a recovered bag's gaps (a
+        # damaged chunk skipped) and its missing tail are missing, not different
+        by_stamp = dict(new)
+        td = TopicDiff(topic, port, recorded=len(rec), rerun=len(new), compared=0)
         scale: Dict[str, float] = {}
-        for i in range(n):
-            (ts, a), (tn, b) = rec[i], new[i]
-            if ts != tn:
-                td.stamp_mismatch = (f"message {i}: recorded stamp {ts} ns, re-run {tn} ns "
-                                     f"(a message missing or extra)")
+        for i, (ts, a) in enumerate(rec):
+            b = by_stamp.get(ts)
+            if b is None:
+                td.stamp_mismatch = (f"message {i}: recorded stamp {ts} ns, which the re-run "
+                                     "does not have (an extra message)")
                 td.first_stamp_ns = ts if td.first_stamp_ns is None else td.first_stamp_ns
                 break
+            td.compared += 1
             if a == b:
                 continue
             td.differing += 1
@@ -270,7 +274,8 @@ def format_rerun(rep: RerunReport) -> str:
         head = f"  {td.topic}: "
         tail = ""
         if td.recorded < td.rerun:
-            tail = f" (bag ends early: {td.recorded} of {td.rerun} messages recorded)"
+            tail = (f" (bag ends early or has gaps: {td.recorded} of {td.rerun} messages "
+                    "recorded)")
         elif td.recorded > td.rerun:
             tail = f" (bag holds {td.recorded - td.rerun} more messages than the re-run)"
         if td.stamp_mismatch:
@@ -293,7 +298,8 @@ def format_rerun(rep: RerunReport) -> str:
         lines.append("result: DIFFERENT" + ("" if not rep.same_software else
                                             " with the same software version: not deterministic?"))
     else:
-        lines.append("result: identical over the recorded prefix; the bag ends early")
+        lines.append("result: identical over the messages recorded; the bag ends early or has "
+                     "gaps")
     return "\n".join(lines)
 
 

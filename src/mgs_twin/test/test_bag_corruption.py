@@ -5,9 +5,9 @@ it, written with the project's writer; many small chunks) is damaged in
 seeded ways: cut at random offsets, bytes flipped at random offsets,
 ``metadata.yaml`` deleted or garbled.  Each damaged copy goes through
 ``mgs bag info``, ``mgs bag recover``, ``mgs bag info`` again and ``mgs
-diagnose`` (``cli.main``; ``mgs replay`` for one case of each kind in
-``tests/test_replay.py``'s domain-isolated way is in
-:func:`test_replay_of_recovered_damaged_bags`).  Asserted, per case:
+diagnose`` (``cli.main``); one case of each kind also through ``mgs replay``
+(before and after recover, in a private domain) and ``mgs rerun``
+(:func:`test_replay_of_damaged_and_recovered_bags`).  Asserted, per case:
 
 * every command returns 0 or the bad-input code 2 with a message naming the
   bag, never an exception;
@@ -301,3 +301,45 @@ def test_healthy_bag_is_not_written(intact, tmp_path):
     assert rc == 0 and "nothing to repair" in out and "nothing written" in out, out + err
     after = {p.name: (p.read_bytes(), p.stat().st_mtime_ns) for p in bag.iterdir()}
     assert after == before
+
+
+def _flip(path: Path, at: int) -> None:
+    data = bytearray(path.read_bytes())
+    data[at] ^= 0x20
+    path.write_bytes(bytes(data))
+
+
+@pytest.mark.ros
+def test_replay_of_damaged_and_recovered_bags(intact, tally, tmp_path):
+    """``mgs replay`` of a damaged bag: a named error (rc 2) or a playback, never a
+    traceback; after recover it plays every salvaged message."""
+    from mgs_twin.domain import private_domain
+
+    src = intact["none"]
+    name = f"{src.name}_0.mcap"
+    size = (src / name).stat().st_size
+    rng = random.Random(f"{SEED}-replay")
+    cases = {"cut": lambda b: (b / name).write_bytes((b / name).read_bytes()[:rng.randrange(
+                 size // 4, size)]),
+             "flip": lambda b: _flip(b / name, rng.randrange(size // 8, size // 2)),
+             "metadata": lambda b: (b / "metadata.yaml").write_text("garbage: [\n")}
+    with private_domain() as d:
+        for kind, damage in cases.items():
+            tally.tried += 1
+            bag = _copy(src, tmp_path / kind)
+            damage(bag)
+            args = ["replay", str(bag), "--rate", "50", "--wait-for-all-acked", "1",
+                    "--domain", str(d)]
+            rc, out, err = _cli(args)
+            assert rc in (0, 2) and "Traceback" not in err, (kind, rc, out, err)
+            if rc == 2:
+                assert bag.name in err, err
+            assert _cli(["bag", "recover", str(bag)])[0] == 0
+            rc, out, err = _cli(args)
+            assert rc == 0, (kind, out, err)
+            want = info(bag).message_count
+            assert f"replayed {want} messages" in out, (kind, out)
+            rc, out, err = _cli(["rerun", str(bag)])       # the stored scenario, re-run
+            assert rc == 0 and "Traceback" not in err, (kind, out, err)   # what is left agrees
+            tally.passed += 1
+            tally.add(f"replay after {kind}", want, want, len(_messages(src)))
