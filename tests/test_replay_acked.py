@@ -36,8 +36,13 @@ SUBSCRIBER = textwrap.dedent("""
     rclpy.init(context=ctx, domain_id=int(sys.argv[1]))
     node = rclpy.create_node("late_reader", context=ctx)
     got = []
-    node.create_subscription(Float64, "/x", lambda m: got.append(m.data),
-                             QoSProfile(depth=10000))   # holds the whole bag
+
+    def on_message(m):
+        got.append(m.data)
+        if len(got) == 1:
+            print("first", flush=True)
+
+    node.create_subscription(Float64, "/x", on_message, QoSProfile(depth=10000))   # whole bag
     ex = SingleThreadedExecutor(context=ctx)
     ex.add_node(node)
     print("ready", flush=True)
@@ -88,7 +93,7 @@ def _late_reader(domain_id, stop_at_s, stop_for_s, listen_s, player=None):
 
 def _result(proc, th):
     th.join()
-    out = proc.communicate(timeout=60)[0].split()
+    out = [w for w in proc.communicate(timeout=60)[0].split() if w != "first"]
     return int(out[0]), out[1] == "1"
 
 
@@ -110,12 +115,24 @@ def test_a_late_subscriber_gets_the_whole_tail(bag, domain_id):
 
 
 def test_a_reader_that_never_confirms_is_named(bag, domain_id, capsys):
-    proc, th = _late_reader(domain_id, 0.2, 4.0, listen_s=8)
+    proc = subprocess.Popen([sys.executable, "-c", SUBSCRIBER, str(domain_id), "30", str(N)],
+                            stdout=subprocess.PIPE, text=True)
+    assert proc.stdout.readline().strip() == "ready"
+
+    def stop_at_first_message():                  # and stay stopped until the replay is over
+        if proc.stdout.readline().strip() == "first":
+            proc.send_signal(signal.SIGSTOP)
+
+    th = threading.Thread(target=stop_at_first_message, daemon=True)
+    th.start()
     try:
         rc = cli.main(["replay", str(bag), "--rate", "4", "--wait-for-subscribers", "10",
                        "--wait-for-all-acked", "0.5", "--domain", str(domain_id)])
     finally:
-        _result(proc, th)
+        th.join(timeout=10)
+        proc.send_signal(signal.SIGCONT)
+        proc.kill()
+        proc.communicate(timeout=30)
     out = capsys.readouterr().out
     assert rc == 1
     assert "NOT CONFIRMED /x: not acknowledged by all 1 subscriber(s) within 0.5 s" in out
