@@ -8,7 +8,6 @@ naming the writing process, and changes nothing; once the writer is gone
 """
 from __future__ import annotations
 
-import os
 import signal
 import subprocess
 import sys
