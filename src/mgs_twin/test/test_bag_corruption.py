@@ -151,11 +151,14 @@ def _cli(args) -> tuple[int, str, str]:
 
 
 def _through_commands(bag: Path, tmp_path: Path) -> str:
-    """info, recover, info, diagnose; each 0 or 2 with a message naming the bag."""
-    rc, out, err = _cli(["bag", "info", str(bag)])
-    assert rc in (0, 2), (rc, out, err)
-    if rc == 2:
-        assert bag.name in err and "Traceback" not in err, err
+    """info and diagnose, recover, info and diagnose again; each 0 or 2 with a message
+    naming the bag (before recover: 2 for a damaged file, naming it)."""
+    for args in (["bag", "info", str(bag)],
+                 ["diagnose", str(bag), "--out", str(tmp_path / "before"), "--no-figures"]):
+        rc, out, err = _cli(args)
+        assert rc in (0, 2), (args, rc, out, err)
+        if rc == 2:
+            assert bag.name in err and "Traceback" not in err, err
     rc, out, err = _cli(["bag", "recover", str(bag)])
     assert rc == 0, (out, err)
     rc2, out2, err2 = _cli(["bag", "info", str(bag)])
