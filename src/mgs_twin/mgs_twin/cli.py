@@ -5,10 +5,11 @@
             [--processes] [--rate X] [--domain N] [--topics T ...] [--exclude-topics T ...]
     mgs diagnose BAG [--out DIR] [--no-figures]
     mgs bag info BAG
-    mgs bag recover BAG
+    mgs bag recover BAG [--no-keep-original]
     mgs replay BAG [--rate X] [--clock [HZ]] [--clock-topics-all] [--topics T ...]
                [--remap OLD:=NEW ...] [--loop] [--start-offset S] [--playback-duration S]
-               [--playback-until-sec S] [--start-paused] [--wait-for-subscribers S] [--domain N]
+               [--playback-until-sec S] [--start-paused] [--wait-for-subscribers S]
+               [--wait-for-all-acked S] [--domain N]
     mgs rerun BAG
     mgs sweep [--out DIR] [--duration S]
     mgs scenarios
@@ -60,8 +61,11 @@ def _parser() -> argparse.ArgumentParser:
     bsub = b.add_subparsers(dest="bag_verb", required=True)
     bi = bsub.add_parser("info", help="topics, types, counts, duration, the stored scenario")
     bi.add_argument("bag", type=Path)
-    br = bsub.add_parser("recover", help="make a bag whose writer was killed readable again")
+    br = bsub.add_parser("recover", help="make a damaged bag (killed writer, cut or flipped "
+                         "bytes, bad metadata.yaml) readable again; never while it is written")
     br.add_argument("bag", type=Path)
+    br.add_argument("--no-keep-original", dest="keep_original", action="store_false",
+                    help="delete the damaged originals (default: kept as <file>.broken)")
 
     rp = sub.add_parser("replay", help="republish a bag with /clock (ros2 bag play conventions)")
     rp.add_argument("bag", type=Path)
@@ -82,6 +86,9 @@ def _parser() -> argparse.ArgumentParser:
                     help="start paused (services ~/resume, ~/play_next of /mgs_player)")
     rp.add_argument("--wait-for-subscribers", type=float, default=0.0, metavar="S",
                     help="wait up to S s for a subscriber on every played topic")
+    rp.add_argument("--wait-for-all-acked", type=float, default=10.0, metavar="S",
+                    help="at the end, wait up to S s until every reliable subscriber has "
+                    "acknowledged every message (default 10; 0: do not wait)")
     rp.add_argument("--domain", type=int, metavar="N", help="ROS domain id (default: ROS_DOMAIN_ID)")
 
     rr = sub.add_parser("rerun", help="re-run a bag's stored scenario (batch) and compare with it")
@@ -130,7 +137,11 @@ def _run(a) -> int:
               f"{st.input_torque:.2f} N*m, output torque {st.output_torque:.2f} N*m, mesh force "
               f"{st.mesh_force:.1f} N, mesh stiffness {st.mesh_stiffness:.3g} N/m, DTE {st.dte * 1e6:.2f} um")
     print(summarize(rep.windows))
-    if rep.bag_dir is not None:
+    if rep.bag_dir is not None and rep.on_disk is not None:
+        n = sum(rep.counts.values())
+        print(f"bag: {rep.bag_dir} NOT closed: {rep.on_disk} messages on disk of {n} accepted; "
+              f"`mgs bag recover {rep.bag_dir}` makes them readable")
+    elif rep.bag_dir is not None:
         n = sum(rep.counts.values())
         print(f"bag: {rep.bag_dir} ({n} messages on {len(rep.counts)} topics); "
               f"`mgs diagnose {rep.bag_dir}` writes its report")
@@ -166,10 +177,8 @@ def main(argv: Optional[List[str]] = None) -> int:
                 print("  " + stored.get("scenario", "").strip().replace("\n", "\n  "))
             return 0
         if a.verb == "bag" and a.bag_verb == "recover":
-            from .bag import recover
-            rep = recover(a.bag)
-            print(f"recovered {rep.messages_recovered} messages into {a.bag}"
-                  f"{' (' + ', '.join(map(str, rep.repaired)) + ' repaired)' if rep.repaired else ' (nothing to repair)'}")
+            from .bag import format_recovery, recover
+            print(format_recovery(recover(a.bag, keep_original=a.keep_original)))
             return 0
         if a.verb == "replay":
             from .replay import PlayOptions, format_report, replay_bag
@@ -177,9 +186,11 @@ def main(argv: Optional[List[str]] = None) -> int:
                                topics=a.topics, remap=a.remap, loop=a.loop,
                                start_offset_s=a.start_offset, playback_duration_s=a.playback_duration,
                                playback_until_s=a.playback_until, start_paused=a.start_paused,
-                               wait_for_subscribers_s=a.wait_for_subscribers)
-            print(format_report(replay_bag(a.bag, opts, domain_id=a.domain)), flush=True)
-            return 0
+                               wait_for_subscribers_s=a.wait_for_subscribers,
+                               wait_for_all_acked_s=a.wait_for_all_acked)
+            played = replay_bag(a.bag, opts, domain_id=a.domain)
+            print(format_report(played), flush=True)
+            return 1 if played.unconfirmed else 0
         if a.verb == "rerun":
             from .rerun import format_rerun, rerun_bag
             rep = rerun_bag(a.bag)
