@@ -171,6 +171,7 @@ class ParticipantNode(Node):
                 if p in local:
                     bus.subscribe(p, self)
         self._running = False
+        self._gated: set = set()
         self._progress_pub = self.create_publisher(LockstepProgress, PROGRESS_TOPIC, CONTROL_QOS)
         self._grant_sub = self.create_subscription(LockstepGrant, GRANT_TOPIC, self._on_grant, CONTROL_QOS)
         self._started = False
@@ -197,6 +198,12 @@ class ParticipantNode(Node):
             self._run()
 
         return self.create_subscription(spec.msg_type, spec.topic, on_msg, qos, raw=True)
+
+    def gate(self, ports: Sequence[str]) -> None:
+        """Never publish ``ports`` on their topics: they go to the LocalBus only, where
+        a sim-time gateway (:mod:`mgs_twin.simtime`) takes their bytes and publishes
+        them to ordinary nodes when their step comes."""
+        self._gated.update(ports)
 
     def matched(self) -> bool:
         if self._progress_pub.get_subscription_count() < 1:
@@ -287,7 +294,7 @@ class ParticipantNode(Node):
         bus = self._bus
         routes = {}
         for port, pub in self._pubs.items():
-            remote = pub.get_subscription_count() > 0
+            remote = port not in self._gated and pub.get_subscription_count() > 0
             local_bytes = bus is not None and bus.byte_listeners(port) > 0
             local_values = bus is not None and bus.consumers(port) > 0
             routes[port] = (pub if remote else None, PORTS[port].encode, local_bytes, local_values)
@@ -355,13 +362,18 @@ class CoordinatorNode(Node):
         ``"asap"`` (as fast as the slowest participant), ``"realtime"`` (the
         wall clock times ``rate``) or ``"paused"`` (horizons only on the
         ``lockstep/step`` service).
+    publish_clock : bool
+        Publish ``/clock`` (the time every participant has reached).  False when
+        ordinary nodes are in the loop: their sim-time gateway owns ``/clock``
+        (:mod:`mgs_twin.simtime`), and a second, lagging publisher would make their
+        time jump back.
     """
 
     def __init__(self, participants: Sequence[str], dt_ns: int, end_ns: int, *,
                  namespace: str = "mgs", context=None, pacing: str = "asap", rate: float = 1.0,
                  window_steps: int = DEFAULT_WINDOW_STEPS, stall_timeout_s: float = 3.0,
                  startup_timeout_s: float = 60.0, on_progress: Optional[Callable[[int], None]] = None,
-                 is_alive: Optional[Callable[[str], Optional[str]]] = None):
+                 is_alive: Optional[Callable[[str], Optional[str]]] = None, publish_clock: bool = True):
         super().__init__("coordinator", namespace=namespace, context=context)
         if pacing not in ("asap", "realtime", "paused"):
             raise ValueError(f"pacing must be asap, realtime or paused, got {pacing!r}")
@@ -391,7 +403,7 @@ class CoordinatorNode(Node):
         self._wall0 = 0.0
         self.lag_max_s = 0.0
         self._grant_pub = self.create_publisher(LockstepGrant, GRANT_TOPIC, CONTROL_QOS)
-        self._clock_pub = self.create_publisher(ClockMsg, "/clock", 10)
+        self._clock_pub = self.create_publisher(ClockMsg, "/clock", 10) if publish_clock else None
         self.create_subscription(LockstepProgress, PROGRESS_TOPIC, self._on_progress, CONTROL_QOS)
         self.create_service(Step, STEP_SERVICE, self._on_step)
         self._timer = self.create_timer(0.01, self._tick, clock=steady_clock())
@@ -463,7 +475,8 @@ class CoordinatorNode(Node):
         if m != self._last_min:
             self._last_min = m
             self._last_change = time.monotonic()
-            self._clock_pub.publish(ClockMsg(clock=time_msg(m)))
+            if self._clock_pub is not None:
+                self._clock_pub.publish(ClockMsg(clock=time_msg(m)))
             if self.on_progress is not None:
                 self.on_progress(m)
         if m >= self.end_ns:

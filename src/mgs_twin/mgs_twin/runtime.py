@@ -107,7 +107,8 @@ class Twin:
                  stall_timeout_s: float = 3.0, startup_timeout_s: float = 60.0,
                  on_progress: Optional[Callable[[int], None]] = None,
                  is_alive: Optional[Callable[[str], Optional[str]]] = None,
-                 extra_nodes: Callable[[Any], Sequence[Any]] = lambda ctx: ()):
+                 extra_nodes: Callable[[Any], Sequence[Any]] = lambda ctx: (),
+                 coordinator_options: Optional[Mapping[str, Any]] = None):
         self.spec = spec
         self.context = rclpy.Context()
         kwargs = {} if domain_id is None else {"domain_id": domain_id}
@@ -116,7 +117,7 @@ class Twin:
             self.executor = EventsExecutor(context=self.context)
             self._wire(spec.participants if local is None else local, extra_nodes, pacing=pacing, rate=rate,
                        stall_timeout_s=stall_timeout_s, startup_timeout_s=startup_timeout_s,
-                       on_progress=on_progress, is_alive=is_alive)
+                       on_progress=on_progress, is_alive=is_alive, **dict(coordinator_options or {}))
         except BaseException:
             self.shutdown()
             raise

@@ -26,7 +26,9 @@ import dataclasses
 import math
 import os
 import shutil
+import signal
 import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -34,6 +36,7 @@ from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple
 
 import numpy as np
 
+from ..simtime.spec import OrdinaryNode
 from .adapter import WIRING_ENV, AdapterError, External, check_model, write_wiring
 
 ALL_PORTS = ("command", "drive", "drivetrain", "vibration")
@@ -112,6 +115,8 @@ class TwinHandle:
         self.twin = None
         self.closed = False
         self._procs: Dict[str, subprocess.Popen] = {}
+        self._stderr: Dict[str, Path] = {}
+        self.gateway = None
         try:
             if isinstance(scenario, Scenario):
                 sc = scenario
@@ -132,6 +137,7 @@ class TwinHandle:
             own = [n for n in PARTICIPANTS if n not in replace]
             builtin = {m.name: m for m in build_models(own, sc, physics)}
             self.external: Dict[str, Tuple[Tuple[str, ...], Tuple[str, ...]]] = {}
+            self.ordinary: Dict[str, Any] = {}
             models: List[Any] = []
             for name in PARTICIPANTS:
                 r = replace.get(name)
@@ -139,9 +145,23 @@ class TwinHandle:
                     models.append(builtin[name])
                     continue
                 if isinstance(r, str):
-                    if r != "external":
-                        raise HarnessError(f"replace[{name!r}] = {r!r}: give a model, 'external' or External()")
-                    r = External()
+                    if r not in ("external", "ordinary"):
+                        raise HarnessError(f"replace[{name!r}] = {r!r}: give a model, 'external', External(), "
+                                           f"'ordinary' or OrdinaryNode()")
+                    r = External() if r == "external" else OrdinaryNode()
+                if isinstance(r, OrdinaryNode):
+                    from ..simtime.gateway import BridgeModel
+                    ref = build_models([name], sc, physics)[0]
+                    try:
+                        decl = r.resolved(ref.inputs, ref.outputs)
+                        ref_out = ref.initial_outputs(ref.initial_state())
+                        bridge = BridgeModel(name, decl.inputs, decl.outputs,
+                                             {p: ref_out[p] for p in decl.outputs if p in ref_out})
+                    except ValueError as exc:
+                        raise HarnessError(str(exc)) from None
+                    self.ordinary[name] = decl
+                    models.append(bridge)
+                    continue
                 if isinstance(r, External):
                     ref = None if (r.inputs and r.outputs) else build_models([name], sc, physics)[0]
                     decl = _Declared(name, tuple(r.inputs or ref.inputs), tuple(r.outputs or ref.outputs))
@@ -164,6 +184,9 @@ class TwinHandle:
             self.listeners: Dict[str, Tuple[str, ...]] = {"probe": self.ports}
             if record:
                 self.listeners["recorder"] = rec_ports
+            if self.ordinary and self.external:
+                raise HarnessError(f"ordinary nodes {sorted(self.ordinary)} and lock-step participants in other "
+                                   f"processes {sorted(self.external)} cannot be mixed in one twin")
             self.wiring = wire(models, self.listeners)   # WiringError names port and models
             self.models = models
             self.port_table = {m.name: (tuple(m.inputs), tuple(m.outputs)) for m in models}
@@ -194,14 +217,41 @@ class TwinHandle:
         env[WIRING_ENV] = str(self.wiring_path)
         return env
 
-    def spawn(self, name: str, args: Sequence[str], **popen_kw: Any) -> subprocess.Popen:
-        """Start the external participant ``name`` as ``args`` (a command line),
-        watched: if it exits the run fails naming it."""
-        if name not in self.external:
-            raise HarnessError(f"participant {name!r} is not external here; external: {sorted(self.external)}")
-        proc = subprocess.Popen(list(args), env=self.env(), **popen_kw)
+    def spawn(self, name: str, args: Sequence[str], *, cwd: Optional[os.PathLike] = None,
+              env: Optional[Mapping[str, str]] = None, **popen_kw: Any) -> subprocess.Popen:
+        """Start the external participant or ordinary node ``name`` as ``args`` (a command
+        line), watched: if it exits the run fails naming it.
+
+        The child runs in ``cwd`` (default: this process's working directory) with
+        :meth:`env` plus ``env``, and this process's ``sys.path`` ahead of its
+        ``PYTHONPATH`` (so it imports what the test imports).  Its stderr goes to
+        ``<workdir>/<name>.stderr`` (and its tail into a start-up error) unless
+        ``stderr=`` is given.
+        """
+        if name not in self.external and name not in self.ordinary:
+            raise HarnessError(f"participant {name!r} is neither external nor an ordinary node here; "
+                               f"external: {sorted(self.external)}, ordinary: {sorted(self.ordinary)}")
+        child_env = self.env()
+        child_env.update(env or {})
+        paths = [p for p in sys.path if p]
+        if child_env.get("PYTHONPATH"):
+            paths.append(child_env["PYTHONPATH"])
+        child_env["PYTHONPATH"] = os.pathsep.join(dict.fromkeys(paths))
+        if "stderr" not in popen_kw:
+            log = self.workdir / f"{name}.stderr"
+            popen_kw["stderr"] = self._tmp.enter_context(open(log, "wb"))
+            self._stderr[name] = log
+        proc = subprocess.Popen(list(args), env=child_env, cwd=os.getcwd() if cwd is None else cwd, **popen_kw)
         self._procs[name] = proc
         return proc
+
+    def stderr_tail(self, name: str, lines: int = 15) -> str:
+        """The last ``lines`` lines a spawned child wrote to stderr ("" if none kept)."""
+        log = self._stderr.get(name)
+        if log is None or not log.exists():
+            return ""
+        text = log.read_bytes().decode("utf-8", "replace").rstrip().splitlines()
+        return "\n".join(text[-lines:])
 
     def start(self) -> "TwinHandle":
         """Bring the ROS graph up and wait until every participant is ready (at most
@@ -210,10 +260,14 @@ class TwinHandle:
             raise TwinError("the twin was closed")
         if self.twin is None:
             from ..runtime import Twin
+            stall = self.stall_timeout_s
+            if self.ordinary:   # the gateway names a silent node before the coordinator's stall check
+                stall = max(stall, max(d.step_timeout_s for d in self.ordinary.values()) + 1.0)
             self.twin = Twin(self.spec, domain_id=self.domain_id, pacing="paused", local=(),
-                             stall_timeout_s=self.stall_timeout_s,
+                             stall_timeout_s=stall,
                              startup_timeout_s=self.startup_timeout_s,
-                             is_alive=self._is_alive, extra_nodes=self._nodes)
+                             is_alive=self._is_alive, extra_nodes=self._nodes,
+                             coordinator_options={"publish_clock": not self.ordinary})
         self._spin_until(lambda: self.twin.coordinator.started, "start-up", self.startup_timeout_s + 5)
         return self
 
@@ -221,8 +275,14 @@ class TwinHandle:
         from ..probe import PortProbe
         from ..recorder import RecorderNode
         from .adapter import make_node
-        nodes = [make_node(m, self.scenario, self.port_table, self.listeners, context=ctx)
-                 for m in self.models if m.name not in self.external]
+        bus = None
+        if self.ordinary:       # every participant here, on one bus; the gateway owns /clock
+            from ..simtime.gateway import build_loop
+            bus, nodes, self.gateway = build_loop(self.models, self.ordinary, self.scenario, context=ctx)
+            nodes.append(self.gateway)
+        else:
+            nodes = [make_node(m, self.scenario, self.port_table, self.listeners, context=ctx)
+                     for m in self.models if m.name not in self.external]
         self.probe = PortProbe(self.ports, context=ctx, name="test_probe")
         nodes.append(self.probe)
         self.recorder = None
@@ -232,8 +292,13 @@ class TwinHandle:
                                          metadata={"scenario": self.scenario.text,
                                                    "scenario_source": self.scenario.source,
                                                    "physics": self.spec.physics,
-                                                   "replaced_participants": _replaced_text(self)})
+                                                   "replaced_participants": _replaced_text(self),
+                                                   "replaced_by": _replaced_by(self)})
             nodes.append(self.recorder)
+        if bus is not None:
+            for n in nodes[-2 if self.record else -1:]:
+                n.attach(bus, n.ports)
+            self.gateway.own_nodes |= {n.get_fully_qualified_name() for n in nodes}
         return nodes
 
     def _is_alive(self, name: str) -> Optional[str]:
@@ -241,7 +306,14 @@ class TwinHandle:
         if p is None:
             return None
         rc = p.poll()
-        return None if rc is None else f"its process exited with code {rc}"
+        if rc is None:
+            return None
+        why = f"its process exited with code {rc}"
+        if name in self.ordinary and self.gateway is not None:
+            topics = ", ".join(self.gateway.topic(q) for q in self.ordinary[name].outputs)
+            why = f"{self.gateway.label(name)}, which publishes {topics}: {why}"
+        tail = self.stderr_tail(name)
+        return why + (f"; its stderr ends:\n{tail}" if tail else "")
 
     # -- driving -------------------------------------------------------------------
     @property
@@ -316,8 +388,10 @@ class TwinHandle:
             if not c.started:     # the coordinator watches processes only once running
                 for name, proc in self._procs.items():
                     if proc.poll() is not None:
-                        raise TwinError(f"twin failed: external participant {name!r} exited with code "
-                                        f"{proc.returncode} before the run started")
+                        tail = self.stderr_tail(name)
+                        raise TwinError(f"twin failed: {'ordinary node' if name in self.ordinary else 'external participant'} "
+                                        f"{name!r} exited with code {proc.returncode} before the run started"
+                                        + (f"; its stderr ends:\n{tail}" if tail else ""))
             if time.monotonic() > deadline:
                 raise TwinError(f"{what} not reached within {timeout_s:g} s of wall time: "
                                 f"{c._stall_diagnosis(time.monotonic())}")
@@ -326,6 +400,12 @@ class TwinHandle:
     def _explain(self, message: str) -> str:
         """The coordinator's message, led by the external participants that never joined
         (the twin's own participants then wait for them too, and are listed with them)."""
+        if "did not become ready" in message and self.ordinary and self.gateway is not None:
+            why = [self.gateway.problem(n) for n in self.ordinary]
+            why = [w for w in why if w]
+            tails = [f"stderr of {n!r} ends:\n{self.stderr_tail(n)}" for n in self.ordinary if self.stderr_tail(n)]
+            if why:
+                return "twin failed: " + "; ".join(why) + "".join("\n" + t for t in tails) + f"\nCoordinator: {message}"
         if "did not become ready" in message:
             silent = [n for n in self.external
                       if f"'{n}'" in message and n not in self.twin.coordinator.ready
@@ -423,12 +503,9 @@ class TwinHandle:
                     self.recorder.close()
                 self.twin.shutdown()
         finally:
-            for proc in self._procs.values():
-                try:
-                    proc.wait(timeout=5)
-                except subprocess.TimeoutExpired:
-                    proc.kill()
-                    proc.wait()
+            for name, proc in self._procs.items():
+                # lock-step participants leave on the stop grant; ordinary nodes spin until told
+                _stop_process(proc, first_wait_s=0.0 if name in self.ordinary else 5.0)
             self._stack.close()
 
     def discard(self) -> None:
@@ -459,6 +536,26 @@ class TwinHandle:
         self.discard()
 
 
+def _stop_process(proc: subprocess.Popen, first_wait_s: float = 5.0, grace_s: float = 3.0) -> Optional[int]:
+    """Stop a child gracefully before forcefully: wait ``first_wait_s``, then SIGINT
+    (rclpy shuts down cleanly), SIGTERM, SIGKILL, ``grace_s`` apart.  Returns its code."""
+    steps = [(None, first_wait_s), (signal.SIGINT, grace_s), (signal.SIGTERM, grace_s), (signal.SIGKILL, grace_s)]
+    for sig, wait_s in steps:
+        if proc.poll() is not None:
+            return proc.returncode
+        if sig is not None:
+            try:
+                proc.send_signal(sig)
+            except ProcessLookupError:
+                return proc.poll()
+        if wait_s > 0:
+            try:
+                return proc.wait(timeout=wait_s)
+            except subprocess.TimeoutExpired:
+                continue
+    return proc.poll()
+
+
 class _Declared:
     """The ports of a participant in another process (wiring only: it never steps here)."""
 
@@ -469,6 +566,23 @@ class _Declared:
         raise AdapterError(f"participant {self.name!r} runs in another process")
 
     initial_outputs = step = initial_state
+
+
+def _replaced_by(handle: "TwinHandle") -> str:
+    """What stood in for each replaced participant, ``name=what`` joined by ``;``
+    (``mgs rerun`` cannot reproduce these: the bag says so)."""
+    out = []
+    for name, m in zip(PARTICIPANTS, handle.models):
+        if _is_builtin(m):
+            continue
+        if name in handle.ordinary:
+            what = f"ordinary ROS node {handle.ordinary[name].node or '?'} (sim-time lock-step)"
+        elif name in handle.external:
+            what = "a lock-step participant in another process"
+        else:
+            what = f"{type(m).__module__}.{type(m).__qualname__} (in the test's process)"
+        out.append(f"{name}={what}")
+    return ";".join(out)
 
 
 def _replaced_text(handle: "TwinHandle") -> str:

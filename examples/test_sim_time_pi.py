@@ -1,0 +1,122 @@
+"""Ordinary rclpy nodes in the loop (docs/external-nodes.md): the two PI examples.
+
+Each node is started as its own process with ``use_sim_time:=true`` and
+knows nothing of the lock-step protocol; the twin advances ``/clock`` one
+exchange step at a time and waits for the node's command of each step.
+The runs are deterministic: the same bytes on every run, whether the node
+is timer- or subscription-driven, and equal to the same law stepped in the
+test's process.
+
+Run: ``pytest examples/test_sim_time_pi.py`` (about 30 s of wall time).
+"""
+import hashlib
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from mgs_controller.ports import CurrentCommand
+from mgs_twin.simtime import OrdinaryNode
+
+HERE = Path(__file__).resolve().parent
+RPM = 2 * np.pi / 60          # [rad/s per rpm]
+NODES = {
+    "timer": (HERE / "sim_time_pi_timer.py", OrdinaryNode(node="pi_speed_controller")),
+    "subscription": (HERE / "sim_time_pi_subscriber.py",
+                     OrdinaryNode(node="pi_speed_controller_sub", trigger="message")),
+}
+
+
+def start(mgs_twin, kind, **options):
+    script, decl = NODES[kind]
+    twin = mgs_twin("default", replace={"controller": decl}, **options)
+    twin.spawn("controller", [sys.executable, str(script), "--ros-args", "-p", "use_sim_time:=true"])
+    return twin
+
+
+def settling_time(t, speed_rpm, target_rpm, band=0.01):
+    """First time [s] after which |speed - target| stays within band * target."""
+    outside = np.nonzero(np.abs(speed_rpm - target_rpm) > band * target_rpm)[0]
+    if len(outside) == 0:
+        return t[0]
+    if outside[-1] == len(t) - 1:
+        return np.inf
+    return t[outside[-1] + 1]
+
+
+@pytest.mark.parametrize("kind", sorted(NODES))
+def test_settles_to_the_speed_step_and_rides_a_load_step(mgs_twin, kind):
+    twin = start(mgs_twin, kind, ports=("drivetrain", "command"), duration_s=1.6)  # 1000 rpm, 5 N*m, from rest
+    d = twin.collect("drivetrain", 0.0, 1.0)
+    speed = d["motor_speed"] / RPM
+    t_s = settling_time(d["t"], speed, 1000.0)
+    assert t_s < 0.6, f"settled at {t_s:.3f} s"
+    assert speed.max() < 1000.0 * 1.02, f"overshoot to {speed.max():.1f} rpm"
+    t_load = twin.set_load(8.0)                      # 5 -> 8 N*m at t = 1 s
+    assert t_load == pytest.approx(1.0)
+    d = twin.collect("drivetrain", t_load, 1.6)
+    speed = d["motor_speed"] / RPM
+    assert speed.min() < 1000.0 * 0.995, "the load step should pull the speed down"
+    assert settling_time(d["t"], speed, 1000.0) - t_load < 0.45
+    iq = twin.collect("command", 0.0, 1.6)
+    assert np.abs(iq["iq_ref"]).max() <= 25.0
+    # the command the twin applied from t_{k+1} is the node's answer at /clock = t_k
+    assert iq["iq_ref"][0] == 0.0 and iq["iq_ref"][1] == 0.0 and iq["iq_ref"][2] != 0.0
+
+
+class SameLawInProcess:
+    """The nodes' PI law as an in-process participant (mgs_twin/model.py), with the
+    ordinary-node timing: the output of step 0 is the initial command."""
+
+    name = "controller"
+    inputs = ("drivetrain", "speed_ref")
+    outputs = ("command",)
+
+    def __init__(self):
+        wc = 20.0
+        self.kp = wc * 0.063 / 0.7875
+        self.ki = self.kp * wc / 4.0
+
+    def initial_state(self):
+        return 0.0
+
+    def initial_outputs(self, state):
+        return {"command": CurrentCommand(iq_ref=0.0)}
+
+    def step(self, integral, inputs, t_ns, dt_ns):
+        if t_ns == 0:
+            return integral, {"command": CurrentCommand(iq_ref=0.0)}
+        error = inputs["speed_ref"] - inputs["drivetrain"].motor_speed
+        unlimited = self.kp * error + integral
+        iq = min(max(unlimited, -25.0), 25.0)
+        if iq == unlimited or error * (unlimited - iq) < 0.0:
+            integral += self.ki * 0.001 * error
+        return integral, {"command": CurrentCommand(iq_ref=iq)}
+
+
+def digest(twin):
+    h = hashlib.sha256()
+    for port in ("command", "drivetrain"):
+        for stamp, data in sorted(twin.probe.received[port]):
+            h.update(stamp.to_bytes(8, "little"))
+            h.update(data)
+    return h.hexdigest()
+
+
+def test_runs_are_identical_and_equal_the_same_law_in_process(mgs_twin):
+    hashes = {}
+    for run, kind in enumerate(["timer", "timer", "subscription"]):
+        twin = start(mgs_twin, kind, ports=("drivetrain", "command"), duration_s=0.3, record=False)
+        twin.run_until(0.15)
+        twin.set_speed(1200.0)                       # a run-time change, at the same step every run
+        twin.run_until(0.3)
+        hashes[f"{kind} #{run}"] = digest(twin)
+        twin.close()
+    ref = mgs_twin("default", replace={"controller": SameLawInProcess()}, ports=("drivetrain", "command"),
+                   duration_s=0.3, record=False)
+    ref.run_until(0.15)
+    ref.set_speed(1200.0)
+    ref.run_until(0.3)
+    hashes["in process"] = digest(ref)
+    assert len(set(hashes.values())) == 1, hashes

@@ -1,0 +1,85 @@
+"""An ordinary rclpy node that misbehaves on purpose (tests/test_sim_time.py).
+
+``--mode`` picks the fault, from t = ``--after`` [s] of sim time on:
+
+* ``stale``: stamps its command five steps in the past;
+* ``twice``: publishes its command twice per step;
+* ``silent``: stops publishing (the process lives on);
+* ``hang``: its timer callback sleeps forever;
+* ``die``: exits with code 3;
+* ``now``: a subscription-driven node stamping with ``now()`` (correct when
+  declared ``trigger="message"``).
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+
+from mgs_interfaces.msg import CurrentReference, DrivetrainState
+
+
+class Misbehaving(Node):
+    def __init__(self, mode: str, after_s: float):
+        super().__init__("misbehaving_controller")
+        self.mode, self.after_ns = mode, int(after_s * 1e9)
+        self.pub = self.create_publisher(CurrentReference, "/mgs/controller/command", 10)
+        if mode == "now":
+            self.create_subscription(DrivetrainState, "/mgs/gearbox/state", self.on_state, 10)
+        else:
+            self.create_subscription(DrivetrainState, "/mgs/gearbox/state", lambda m: None, 10)
+            self.create_timer(0.001, self.on_timer)
+
+    def on_state(self, msg):
+        self.send(self.get_clock().now().nanoseconds)
+
+    def send(self, t_ns: int, stamp_ns=None):
+        msg = CurrentReference(iq_ref=1.0)
+        s = t_ns if stamp_ns is None else stamp_ns
+        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(s, 1_000_000_000)
+        self.pub.publish(msg)
+
+    def on_timer(self):
+        t = self.get_clock().now().nanoseconds
+        if t < self.after_ns:
+            self.send(t)
+            return
+        if self.mode == "stale":
+            self.send(t, t - 5_000_000)
+        elif self.mode == "twice":
+            self.send(t)
+            self.send(t)
+        elif self.mode == "silent":
+            pass
+        elif self.mode == "hang":
+            time.sleep(3600)
+        elif self.mode == "die":
+            os._exit(3)
+        else:
+            self.send(t)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--mode", required=True, choices=["stale", "twice", "silent", "hang", "die", "now", "ok"])
+    ap.add_argument("--after", type=float, default=0.01)
+    args, ros_args = ap.parse_known_args(argv)
+    rclpy.init(args=[sys.argv[0], *ros_args])
+    node = Misbehaving(args.mode, args.after)
+    try:
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))

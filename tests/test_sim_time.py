@@ -1,0 +1,98 @@
+"""Ordinary ROS nodes in the loop: what a node that misbehaves is told, and how fast.
+
+The nodes are tests/nodes/misbehaving_controller.py in their own process (an
+unmodified rclpy node with use_sim_time), in place of the twin's
+controller; docs/external-nodes.md is the contract they break.
+"""
+import re
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from mgs_twin.simtime import OrdinaryNode
+from mgs_twin.testing import HarnessError, TwinError
+
+pytestmark = pytest.mark.ros
+
+NODE = Path(__file__).resolve().parent / "nodes" / "misbehaving_controller.py"
+SIM = ["--ros-args", "-p", "use_sim_time:=true"]
+
+
+def start(mgs_twin, mode, after=0.01, trigger="timer", ros_args=SIM, **options):
+    decl = OrdinaryNode(node="misbehaving_controller", inputs=("drivetrain",), trigger=trigger)
+    twin = mgs_twin("default", replace={"controller": decl},
+                    physics="trivial", ports=("command",), record=False, duration_s=0.5, **options)
+    twin.spawn("controller", [sys.executable, str(NODE), "--mode", mode, "--after", str(after), *ros_args])
+    return twin
+
+
+def test_a_well_behaved_node_steps_on_clock(mgs_twin):
+    twin = start(mgs_twin, "ok")
+    twin.run_until(0.05)
+    cmd = twin.collect("command", 0.0, 0.05)
+    assert len(cmd["t"]) == 51
+    assert list(cmd["iq_ref"][:3]) == [0.0, 0.0, 1.0]     # initial, initial, the node's first answer
+    assert twin.gateway.steps_released == 49              # steps 1..49 (step 0 is the initial output)
+
+
+@pytest.mark.parametrize("mode, pattern", [
+    ("stale", r"misbehaving_controller.*/mgs/controller/command with a stale stamp 0\.015000 s while /clock is 0\.020000 s"),
+    ("twice", r"misbehaving_controller.*published twice on /mgs/controller/command in the step at t = 0\.020000 s"),
+])
+def test_a_bad_stamp_is_named_with_node_and_topic(mgs_twin, mode, pattern):
+    twin = start(mgs_twin, mode, after=0.02)
+    with pytest.raises(TwinError, match=pattern):
+        twin.run_until(0.1)
+
+
+@pytest.mark.parametrize("mode, after", [("silent", 0.03), ("silent", 0.0), ("hang", 0.03), ("die", 0.03)])
+def test_a_node_that_stops_is_named_within_5_s(mgs_twin, mode, after):
+    twin = start(mgs_twin, mode, after=after)
+    twin.start()
+    t0 = time.monotonic()
+    with pytest.raises(TwinError) as err:
+        twin.run_until(0.1)
+    waited = time.monotonic() - t0
+    msg = str(err.value)
+    assert "misbehaving_controller" in msg and "/mgs/controller/command" in msg, msg
+    if mode == "die":
+        assert "exited with code 3" in msg, msg
+    else:
+        assert "published nothing on /mgs/controller/command" in msg and "within 2 s" in msg, msg
+    assert waited < 5.0, f"named after {waited:.1f} s"
+
+
+def test_a_subscription_node_stamping_with_now_needs_the_message_trigger(mgs_twin):
+    good = start(mgs_twin, "now", trigger="message")
+    good.run_until(0.05)
+    assert list(good.collect("command", 0.0, 0.05)["iq_ref"][:3]) == [0.0, 0.0, 1.0]
+    good.close()
+    # declared as timer-driven, it gets its input before /clock moves: its stamp is one step old
+    bad = start(mgs_twin, "now", trigger="timer")
+    with pytest.raises(TwinError, match=r"stale stamp 0\.000000 s while /clock is 0\.001000 s"):
+        bad.run_until(0.05)
+
+
+def test_a_node_without_use_sim_time_is_refused_at_start_up(mgs_twin):
+    twin = start(mgs_twin, "ok", ros_args=[])
+    with pytest.raises(TwinError, match=r"/misbehaving_controller does not subscribe /clock: run it with use_sim_time:=true"):
+        twin.run_until(0.01)
+
+
+def test_a_node_that_dies_at_start_up_shows_its_stderr(mgs_twin):
+    twin = start(mgs_twin, "bogus", startup_timeout_s=5.0)         # argparse refuses the mode
+    with pytest.raises(TwinError) as err:
+        twin.run_until(0.01)
+    msg = str(err.value)
+    assert "exited with code 2" in msg and "invalid choice: 'bogus'" in msg, msg
+
+
+def test_bad_declarations_are_refused(mgs_twin):
+    with pytest.raises(HarnessError, match="trigger must be one of"):
+        mgs_twin("default", replace={"controller": OrdinaryNode(trigger="sometimes")})
+    with pytest.raises(HarnessError, match="unknown ports"):
+        mgs_twin("default", replace={"controller": OrdinaryNode(outputs=("torque",))})
+    with pytest.raises(HarnessError, match="cannot be mixed"):
+        mgs_twin("default", replace={"controller": "ordinary", "motor": "external"})
