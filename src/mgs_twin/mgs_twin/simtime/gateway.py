@@ -299,7 +299,6 @@ class SimTimeGateway(Node):
             return
         k = self.released_k
         t = k * self.dt_ns
-        who = ", ".join(self.publishers_of(name, port)) or "?"
         if stamp == t and k > 0 and port not in self._got[name]:
             self._got[name][port] = value
             self._accepted[(name, port)] = stamp
@@ -313,6 +312,7 @@ class SimTimeGateway(Node):
                     return
                 bridge._run()
             return
+        who = ", ".join(self.publishers_of(name, port)) or "?"      # graph query: only on the error path
         head = f"{self.label(name)} ({who})"
         no_clock = self._without_clock(name, port)
         if no_clock:

@@ -40,6 +40,10 @@ from ..simtime.spec import OrdinaryNode
 from .adapter import WIRING_ENV, AdapterError, External, check_model, write_wiring
 
 ALL_PORTS = ("command", "drive", "drivetrain", "vibration")
+#: set-point topics (mgs_twin.simtime.setpoints) the harness's bag records
+_SETPOINT_RECORD = {"setpoint/speed": "std_msgs/msg/Float64", "load/torque": "std_msgs/msg/Float64",
+                    "fault/crack_depth": "std_msgs/msg/Float64",
+                    "setpoint/applied": "mgs_interfaces/msg/ScenarioEvent"}
 PARTICIPANTS = ("controller", "motor", "gearbox")
 
 
@@ -288,7 +292,7 @@ class TwinHandle:
         self.recorder = None
         if self.record:
             self.recorder = RecorderNode(self.bag_dir, self.listeners["recorder"], context=ctx,
-                                         dt_ns=self.scenario.step_ns,
+                                         dt_ns=self.scenario.step_ns, record_topics=_SETPOINT_RECORD,
                                          metadata={"scenario": self.scenario.text,
                                                    "scenario_source": self.scenario.source,
                                                    "physics": self.spec.physics,
@@ -298,6 +302,12 @@ class TwinHandle:
         if bus is not None:
             for n in nodes[-2 if self.record else -1:]:
                 n.attach(bus, n.ports)
+        from ..simtime.setpoints import SetpointNode
+        cores = [n.core for n in nodes if hasattr(n, "core")]
+        self.setpoints = SetpointNode(lambda: None if self.external else cores,
+                                      lambda: None if self.twin is None else self.twin.coordinator, context=ctx)
+        nodes.append(self.setpoints)
+        if bus is not None:
             self.gateway.own_nodes |= {n.get_fully_qualified_name() for n in nodes}
         return nodes
 
@@ -416,6 +426,32 @@ class TwinHandle:
                         f"handle.spawn({silent[0]!r}, [...]) or run mgs_twin.testing.run_participant(model) "
                         f"in a process with handle.env(). Coordinator: {message}")
         return f"twin failed: {message}"
+
+    def wait_until(self, condition, timeout_s: float = 5.0, what: str = "the condition") -> None:
+        """Spin the twin's nodes (simulated time does not advance by itself: the twin is
+        paused) until ``condition()`` holds; :class:`TwinError` naming ``what`` after
+        ``timeout_s`` of wall time."""
+        self.start()
+        self._spin_until(condition, what, timeout_s)
+
+    def wait_for_topic(self, topic: str, publishers: int = 1, timeout_s: float = 5.0) -> None:
+        """Wait until ``topic`` (absolute, or relative to ``/mgs``) has at least
+        ``publishers`` publishers other than the twin's own; :class:`TwinError`
+        naming the topic and what publishes it otherwise."""
+        self.start()
+        full = topic if topic.startswith("/") else f"/mgs/{topic}"
+        own = {n.get_fully_qualified_name() for n in self.twin.extra}
+        node = self.twin.coordinator
+
+        def others():
+            return [f"{i.node_namespace.rstrip('/')}/{i.node_name}" for i in node.get_publishers_info_by_topic(full)
+                    if f"{i.node_namespace.rstrip('/')}/{i.node_name}" not in own]
+
+        try:
+            self._spin_until(lambda: len(others()) >= publishers, f"{publishers} publisher(s) on {full}", timeout_s)
+        except TwinError:
+            raise TwinError(f"{full}: {len(others())} publisher(s) other than the twin's within {timeout_s:g} s, "
+                            f"expected {publishers} ({others() or 'none'})") from None
 
     # -- set-points ------------------------------------------------------------------
     def _event(self, port: str, value: float) -> float:
