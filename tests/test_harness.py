@@ -68,7 +68,7 @@ def test_example_is_deterministic_ten_times_and_equals_the_batch_runner(mgs_twin
 
 def test_example_passes_under_xdist(tmp_path):
     t0 = time.monotonic()
-    r = subprocess.run([sys.executable, "-m", "pytest", str(EXAMPLES), "-n", "2", "-q",
+    r = subprocess.run([sys.executable, "-m", "pytest", str(EXAMPLES / "test_pi_speed_controller.py"), "-n", "2", "-q",
                         "-p", "no:cacheprovider", "--mgs-keep-bags", str(tmp_path / "kept")],
                        cwd=ROOT, env=_env(), capture_output=True, text=True, timeout=120)
     wall = time.monotonic() - t0

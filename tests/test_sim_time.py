@@ -4,7 +4,8 @@ The nodes are tests/nodes/misbehaving_controller.py in their own process (an
 unmodified rclpy node with use_sim_time), in place of the twin's
 controller; docs/external-nodes.md is the contract they break.
 """
-import re
+import os
+import subprocess
 import sys
 import time
 from pathlib import Path
@@ -96,3 +97,15 @@ def test_bad_declarations_are_refused(mgs_twin):
         mgs_twin("default", replace={"controller": OrdinaryNode(outputs=("torque",))})
     with pytest.raises(HarnessError, match="cannot be mixed"):
         mgs_twin("default", replace={"controller": "ordinary", "motor": "external"})
+
+
+@pytest.mark.slow
+def test_the_ordinary_node_examples_pass_under_xdist(tmp_path):
+    """examples/test_sim_time_pi.py (timer- and subscription-driven PI, hash equality) under -n 2."""
+    root = Path(__file__).resolve().parents[1]
+    env = dict(os.environ, ROS_LOG_DIR=str(tmp_path / "ros_log"))
+    r = subprocess.run([sys.executable, "-m", "pytest", str(root / "examples" / "test_sim_time_pi.py"), "-n", "2",
+                        "-q", "-p", "no:cacheprovider", "--mgs-keep-bags", str(tmp_path / "kept")],
+                       cwd=root, env=env, capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-2000:]
+    assert "3 passed" in r.stdout, r.stdout[-2000:]

@@ -391,21 +391,26 @@ class TwinHandle:
             if c.done.done():
                 r = c.done.result()
                 if not r.ok:
+                    if not c.started:
+                        self._raise_if_exited_at_start()
                     raise TwinError(self._explain(r.message))
                 if cond():
                     break
                 raise TwinError(f"the run ended ({r.message}) before {what}")
-            if not c.started:     # the coordinator watches processes only once running
-                for name, proc in self._procs.items():
-                    if proc.poll() is not None:
-                        tail = self.stderr_tail(name)
-                        raise TwinError(f"twin failed: {'ordinary node' if name in self.ordinary else 'external participant'} "
-                                        f"{name!r} exited with code {proc.returncode} before the run started"
-                                        + (f"; its stderr ends:\n{tail}" if tail else ""))
+            if not c.started:     # a child that exits before the run starts: named with its stderr
+                self._raise_if_exited_at_start()
             if time.monotonic() > deadline:
                 raise TwinError(f"{what} not reached within {timeout_s:g} s of wall time: "
                                 f"{c._stall_diagnosis(time.monotonic())}")
             ex.spin_once(timeout_sec=0.05)
+
+    def _raise_if_exited_at_start(self) -> None:
+        for name, proc in self._procs.items():
+            if proc.poll() is not None:
+                tail = self.stderr_tail(name)
+                kind = "ordinary node" if name in self.ordinary else "external participant"
+                raise TwinError(f"twin failed: {kind} {name!r} exited with code {proc.returncode} before the run "
+                                f"started" + (f"; its stderr ends:\n{tail}" if tail else ""))
 
     def _explain(self, message: str) -> str:
         """The coordinator's message, led by the external participants that never joined
