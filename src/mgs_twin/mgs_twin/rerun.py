@@ -204,6 +204,11 @@ def rerun_bag(bag_dir, *, log=print) -> RerunReport:
         scenario = parse_scenario(meta["scenario"], source=f"{bag_dir.name}: stored scenario")
     except ScenarioError as exc:
         raise ValueError(f"{bag_dir}: the stored scenario does not parse: {exc}") from None
+    replaced = meta.get("replaced_by") or meta.get("replaced_participants")
+    if replaced:
+        raise ValueError(f"{bag_dir}: recorded with participants replaced ({replaced.replace(';', '; ')}); "
+                         f"the batch runner has only the twin's own models and cannot reproduce this run: "
+                         f"re-run the test that recorded it")
     physics = meta.get("physics", "full")
     topics = {p: _bag_topic_of(bi.topics, p) for p in STEP_PORTS}
     topics = {p: t for p, t in topics.items() if t is not None}

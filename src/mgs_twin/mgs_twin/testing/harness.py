@@ -492,14 +492,46 @@ class TwinHandle:
                                f"(pass ports= to the fixture)")
         return p
 
-    def messages(self, port: str) -> List[Tuple[float, Any]]:
-        """Every message of ``port`` so far, decoded: [(stamp [ns], value), ...] in stamp order."""
+    def messages(self, port: str, end_s: Optional[float] = None) -> List[Tuple[int, Any]]:
+        """Every message of ``port`` up to ``end_s`` (default: the current time), decoded:
+        [(stamp [ns], value), ...] in stamp order.  Runs the twin on to ``end_s`` first
+        if it is not there yet, as :meth:`collect` does."""
         from ..conversions import PORTS
         p = self._port(port)
+        if end_s is not None and end_s > self.t + 1e-12:
+            self.run_until(end_s)
         if self.twin is None:
             return []
         dec = PORTS[p].decode
-        return [(s, dec(b)[1]) for s, b in sorted(self.probe.received[p], key=lambda x: x[0])]
+        hi = None if end_s is None else _ns(end_s, "end_s")
+        return [(s, dec(b)[1]) for s, b in sorted(self.probe.received[p], key=lambda x: x[0])
+                if hi is None or s <= hi]
+
+    def diagnosis(self, end_s: Optional[float] = None) -> List[Dict[str, Any]]:
+        """The twin's condition monitor (``mgs_twin.monitoring.default_monitor``) over what
+        the twin produced up to ``end_s`` (runs on to it first): one dict per analysis
+        window (``t_start_s``, ``t_end_s``, ``indicators``, ``levels`` per subsystem,
+        ``reasons``), as ``mgs diagnose`` reports them.  Needs the ports
+        ``drivetrain``, ``drive`` and ``vibration`` (the default ``ports``)."""
+        from ..monitoring import default_monitor, feed, result_to_dict
+        need = ("drivetrain", "drive", "vibration")
+        lacking = [p for p in need if p not in self.ports]
+        if lacking:
+            raise HarnessError(f"the monitor needs ports {list(need)}; this twin does not collect {lacking} "
+                               f"(pass ports= to the fixture)")
+        msgs = sorted((s, i, p, v) for i, p in enumerate(need) for s, v in self.messages(p, end_s))
+        monitor = default_monitor()
+        for s, _, p, v in msgs:
+            feed(monitor, p, s, v)
+        return [result_to_dict(w) for w in monitor.poll() + monitor.flush()]
+
+    def verdict(self, end_s: Optional[float] = None) -> Dict[str, str]:
+        """The monitor's levels per subsystem (``"OK"``, ``"WARN"``, ``"ERROR"``, ``"UNKNOWN"``)
+        in its last complete window up to ``end_s``; see :meth:`diagnosis`."""
+        windows = self.diagnosis(end_s)
+        if not windows:
+            raise TwinError(f"no complete monitor window up to t = {self.t:g} s: run the twin longer")
+        return dict(windows[-1]["levels"])
 
     def latest(self, port: str) -> Any:
         """The value of the latest message of ``port`` (its port value type)."""
