@@ -44,6 +44,8 @@ class TimerPISpeedController(Node):
         self.iq_max = self.get_parameter("iq_max").value
         self.dt = self.get_parameter("period").value
         self.integral = 0.0
+        self.get_logger().info(f"PI speed loop: K_P = {self.kp:.4f} A s/rad, K_I = {self.ki:.4f} A/rad, "
+                               f"period {self.dt:g} s")
         self.speed = None
         self.ref = None
         self.create_subscription(DrivetrainState, "/mgs/gearbox/state", self.on_state, 10)

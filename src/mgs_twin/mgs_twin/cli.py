@@ -12,6 +12,7 @@
     mgs rerun BAG
     mgs sweep [--out DIR] [--duration S]
     mgs scenarios
+    mgs up FILE.yaml [--until S] [--bag DIR | --no-bag] [--domain N]
 
 Exit codes: 0 success, 1 the run or the command failed, 2 bad input (named).
 """
@@ -50,6 +51,13 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--processes", action="store_true", help="one process per node")
     r.add_argument("--rate", type=float, metavar="X", help="pace to the wall clock times X (default: as fast as possible)")
     r.add_argument("--domain", type=int, metavar="N", help="ROS domain id (default: ROS_DOMAIN_ID)")
+
+    u = sub.add_parser("up", help="start the twin and your nodes from a bring-up file (mgs_twin/bringup)")
+    u.add_argument("file", type=Path, help="bring-up YAML (mgs_twin/bringup/config.py documents it)")
+    u.add_argument("--until", type=float, metavar="S", help="simulated time to run to (default: the scenario's end)")
+    u.add_argument("--bag", type=Path, metavar="DIR", help="folder for the run's bag (default: a new folder in bags/)")
+    u.add_argument("--no-bag", action="store_true", help="do not record")
+    u.add_argument("--domain", type=int, metavar="N", help="ROS domain id (default: a free private one)")
 
     d = sub.add_parser("diagnose", help="run the monitor over a bag offline and write a report")
     d.add_argument("bag", type=Path)
@@ -137,10 +145,37 @@ def _run(a) -> int:
     return 0 if rep.ok else 1
 
 
+def _up(a) -> int:
+    from .bringup import BringupError, load_bringup
+    from .bringup.up import up
+    from .scenario import ScenarioError
+    from .testing import HarnessError, TwinError
+    try:
+        b = load_bringup(a.file)
+        opts = {"record": not a.no_bag}
+        if a.domain is not None:
+            opts["domain_id"] = a.domain
+        if not a.no_bag:
+            import time as _time
+            folder = a.bag if a.bag is not None else Path("bags") / f"up_{a.file.stem}_{_time.strftime('%Y%m%d_%H%M%S')}"
+            if folder.exists():
+                raise BringupError(f"--bag {folder}: exists already")
+            opts["workdir"] = folder
+        return up(b, until_s=a.until, **opts)
+    except (BringupError, ScenarioError, HarnessError, TypeError) as exc:
+        print(f"mgs up: {exc}", file=sys.stderr)
+        return 2
+    except TwinError as exc:
+        print(f"mgs up: {exc}", file=sys.stderr)
+        return 1
+
+
 def main(argv: Optional[List[str]] = None) -> int:
     a = _parser().parse_args(argv)
     if a.verb == "run":
         return _run(a)
+    if a.verb == "up":
+        return _up(a)
     if a.verb in ("live", "rig-emulator"):
         from .live_cli import main_live
         return main_live(a)

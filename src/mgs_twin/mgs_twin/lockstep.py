@@ -434,6 +434,8 @@ class CoordinatorNode(Node):
         """Request ``n`` more exchange steps (any pacing); returns the time the twin
         will stop at.  They are granted a window at a time as the slowest
         participant progresses, so a consumer never falls more than a window behind."""
+        if self.min_progress_ns >= self.horizon_ns:     # idle until now: the stall clock starts here
+            self._last_change = time.monotonic()
         base = max(self.horizon_ns, self._step_target_ns)
         self._step_target_ns = min(self.end_ns, base + n * self.dt_ns)
         self._grant(min(self._step_target_ns, self.min_progress_ns + self.window_ns))

@@ -120,6 +120,8 @@ class TwinHandle:
         self.closed = False
         self._procs: Dict[str, subprocess.Popen] = {}
         self._stderr: Dict[str, Path] = {}
+        self._tails: Dict[str, Any] = {}          # name -> recent output lines (mgs up streams them)
+        self._beside: Dict[str, subprocess.Popen] = {}
         self.gateway = None
         try:
             if isinstance(scenario, Scenario):
@@ -221,6 +223,21 @@ class TwinHandle:
         env[WIRING_ENV] = str(self.wiring_path)
         return env
 
+    def _child_env(self, extra: Optional[Mapping[str, str]] = None) -> Dict[str, str]:
+        """:meth:`env` plus ``extra``, this interpreter's folder first on ``PATH`` (``python3``
+        is the test's interpreter, as in an activated venv) and ``sys.path`` ahead of
+        ``PYTHONPATH``."""
+        child_env = self.env()
+        child_env.update(extra or {})
+        bindir = os.path.dirname(sys.executable)
+        child_env["PATH"] = os.pathsep.join([bindir, *[p for p in child_env.get("PATH", "").split(os.pathsep)
+                                                       if p and p != bindir]])
+        paths = [p for p in sys.path if p]
+        if child_env.get("PYTHONPATH"):
+            paths.append(child_env["PYTHONPATH"])
+        child_env["PYTHONPATH"] = os.pathsep.join(dict.fromkeys(paths))
+        return child_env
+
     def spawn(self, name: str, args: Sequence[str], *, cwd: Optional[os.PathLike] = None,
               env: Optional[Mapping[str, str]] = None, **popen_kw: Any) -> subprocess.Popen:
         """Start the external participant or ordinary node ``name`` as ``args`` (a command
@@ -235,12 +252,7 @@ class TwinHandle:
         if name not in self.external and name not in self.ordinary:
             raise HarnessError(f"participant {name!r} is neither external nor an ordinary node here; "
                                f"external: {sorted(self.external)}, ordinary: {sorted(self.ordinary)}")
-        child_env = self.env()
-        child_env.update(env or {})
-        paths = [p for p in sys.path if p]
-        if child_env.get("PYTHONPATH"):
-            paths.append(child_env["PYTHONPATH"])
-        child_env["PYTHONPATH"] = os.pathsep.join(dict.fromkeys(paths))
+        child_env = self._child_env(env)
         if "stderr" not in popen_kw:
             log = self.workdir / f"{name}.stderr"
             popen_kw["stderr"] = self._tmp.enter_context(open(log, "wb"))
@@ -249,8 +261,20 @@ class TwinHandle:
         self._procs[name] = proc
         return proc
 
+    def spawn_beside(self, name: str, args: Sequence[str], **popen_kw: Any) -> subprocess.Popen:
+        """Start a process beside the loop (a dashboard, a logger: not a participant) with
+        the twin's environment; it is stopped (SIGINT, SIGTERM, SIGKILL) at :meth:`close`."""
+        if name in self._beside or name in self._procs:
+            raise HarnessError(f"a process named {name!r} is already started")
+        env = self._child_env(popen_kw.pop("env", None))
+        proc = subprocess.Popen(list(args), env=env, **popen_kw)
+        self._beside[name] = proc
+        return proc
+
     def stderr_tail(self, name: str, lines: int = 15) -> str:
         """The last ``lines`` lines a spawned child wrote to stderr ("" if none kept)."""
+        if name in self._tails:
+            return "\n".join(list(self._tails[name])[-lines:])
         log = self._stderr.get(name)
         if log is None or not log.exists():
             return ""
@@ -579,6 +603,8 @@ class TwinHandle:
             for name, proc in self._procs.items():
                 # lock-step participants leave on the stop grant; ordinary nodes spin until told
                 _stop_process(proc, first_wait_s=0.0 if name in self.ordinary else 5.0)
+            for proc in reversed(list(self._beside.values())):
+                _stop_process(proc, first_wait_s=0.0)
             self._stack.close()
 
     def discard(self) -> None:

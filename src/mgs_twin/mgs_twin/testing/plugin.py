@@ -1,6 +1,8 @@
 """pytest plugin of the twin (entry point ``pytest11: mgs_twin``).
 
 Fixture ``mgs_twin``: a factory; ``mgs_twin(scenario="default", **options)``
+(or ``mgs_twin(bringup="FILE.yaml", **options)``, the file of ``mgs up``: started
+with its nodes, ready)
 returns a :class:`~mgs_twin.testing.harness.TwinHandle` (options: see its
 docstring) in a private ROS domain and ``rclpy.Context``.  Every handle is
 closed at teardown.  Bad input (unknown scenario, participant, port) raises at
@@ -47,7 +49,12 @@ def mgs_twin(request):
     handles = request.node.stash.setdefault(_HANDLES, [])
 
     def make(scenario="default", **options) -> TwinHandle:
-        h = TwinHandle(scenario, **options)
+        bringup = options.pop("bringup", None)
+        if bringup is not None:         # the file of `mgs up`: twin, nodes, ready (mgs_twin.bringup)
+            from ..bringup.up import start
+            h = start(bringup, out=None, **options)
+        else:
+            h = TwinHandle(scenario, **options)
         handles.append(h)
         return h
 
