@@ -39,7 +39,8 @@ def test_a_well_behaved_node_steps_on_clock(mgs_twin):
 
 
 @pytest.mark.parametrize("mode, pattern", [
-    ("stale", r"misbehaving_controller.*/mgs/controller/command with a stale stamp 0\.015000 s while /clock is 0\.020000 s"),
+    ("stale", r"misbehaving_controller.*/mgs/controller/command with a stale stamp 0\.015000 s "
+              r"while /clock is 0\.020000 s"),
     ("twice", r"misbehaving_controller.*published twice on /mgs/controller/command in the step at t = 0\.020000 s"),
 ])
 def test_a_bad_stamp_is_named_with_node_and_topic(mgs_twin, mode, pattern):
@@ -78,7 +79,9 @@ def test_a_subscription_node_stamping_with_now_needs_the_message_trigger(mgs_twi
 
 def test_a_node_without_use_sim_time_is_refused_at_start_up(mgs_twin):
     twin = start(mgs_twin, "ok", ros_args=[])
-    with pytest.raises(TwinError, match=r"/misbehaving_controller does not subscribe /clock: run it with use_sim_time:=true"):
+    # named at start-up (the node is not on /clock) or at its first message (a wall-clock stamp)
+    with pytest.raises(TwinError, match=r"misbehaving_controller.*(does not subscribe /clock|wall-clock time\?): "
+                                        r"run it with use_sim_time:=true"):
         twin.run_until(0.01)
 
 

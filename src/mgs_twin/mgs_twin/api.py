@@ -129,7 +129,8 @@ def run_twin(scenario: Scenario, *, bag_dir: Optional[Path] = None, record: bool
              timeout_s: Optional[float] = None,
              parameters: Optional[Dict[str, Dict[str, Any]]] = None,
              topics: Optional[List[str]] = None,
-             exclude_topics: Optional[List[str]] = None) -> RunReport:
+             exclude_topics: Optional[List[str]] = None,
+             rcl_args: Optional[List[str]] = None) -> RunReport:
     """Run the twin over ROS 2 with recorder and monitor; print progress via ``log``.
 
     ``topics`` / ``exclude_topics``: record only these / all but these
@@ -194,6 +195,8 @@ def run_twin(scenario: Scenario, *, bag_dir: Optional[Path] = None, record: bool
             next_report[0] += duration // 10
 
     pacing = {"pacing": "realtime", "rate": rate} if rate else {}
+    if rcl_args:                    # --ros-args remaps of the twin's process (mgs_twin.rosparams)
+        pacing["rcl_args"] = list(rcl_args)
     run = run_multiprocess if processes else run_in_process
     log(f"running scenario {scenario.name!r} ({scenario.source}): {duration * 1e-9:g} s simulated, "
         f"step {scenario.step_ns / 1000:g} us, {'one process per node' if processes else 'one process'}")

@@ -117,14 +117,22 @@ def _run(a) -> int:
             seed=a.seed, controller=a.controller)
         if a.rate is not None and not a.rate > 0:
             raise ScenarioError(f"--rate must be positive, got {a.rate}")
-        parameters = check_parameter_file(a.params, scenario) if a.params else None
+        from .rosparams.files import load_rcl_file, overrides_from_ros_args
+        ros = a.ros_args
+        parameters = load_rcl_file(a.params, scenario) if a.params else {}   # --params: the rcl format
+        parameters = overrides_from_ros_args(ros, scenario, base=parameters) or None
+        if ros.namespace not in (None, "/mgs"):
+            raise ScenarioError(f"--ros-args -r __ns:={ros.namespace}: mgs run keeps the twin in /mgs "
+                                f"(another namespace is not supported yet)")
+        if ros.rcl_args() and a.processes:
+            raise ScenarioError("--ros-args remaps apply to the twin's process: not with --processes")
     except (ScenarioError, ParameterError) as exc:
         print(f"mgs run: {exc}", file=sys.stderr)
         return 2
     try:
         rep = run_twin(scenario, bag_dir=a.bag, record=not a.no_bag, processes=a.processes, rate=a.rate,
                        domain_id=a.domain, compression=a.compression, parameters=parameters,
-                       topics=a.topics, exclude_topics=a.exclude)
+                       topics=a.topics, exclude_topics=a.exclude, rcl_args=a.ros_args.rcl_args() or None)
     except (FileExistsError, NotADirectoryError, ValueError, BagError) as exc:
         print(f"mgs run: {exc}", file=sys.stderr)
         return 2
@@ -157,7 +165,8 @@ def _up(a) -> int:
             opts["domain_id"] = a.domain
         if not a.no_bag:
             import time as _time
-            folder = a.bag if a.bag is not None else Path("bags") / f"up_{a.file.stem}_{_time.strftime('%Y%m%d_%H%M%S')}"
+            stamp = _time.strftime("%Y%m%d_%H%M%S")
+            folder = a.bag if a.bag is not None else Path("bags") / f"up_{a.file.stem}_{stamp}"
             if folder.exists():
                 raise BringupError(f"--bag {folder}: exists already")
             opts["workdir"] = folder
@@ -171,7 +180,16 @@ def _up(a) -> int:
 
 
 def main(argv: Optional[List[str]] = None) -> int:
+    from .rosparams import RosArgsError, split_ros_args
+    try:
+        argv, ros = split_ros_args(sys.argv[1:] if argv is None else argv)
+    except RosArgsError as exc:
+        print(f"mgs: {exc}", file=sys.stderr)
+        return 2
     a = _parser().parse_args(argv)
+    a.ros_args = ros
+    if not ros.empty and a.verb not in ("run", "up", "replay", "live", "rig-emulator"):
+        print(f"mgs {a.verb}: --ros-args ignored (this command starts no ROS node)", file=sys.stderr)
     if a.verb == "run":
         return _run(a)
     if a.verb == "up":

@@ -25,6 +25,7 @@ Protocol (DESIGN.md, "Time and the lock-step protocol"):
 """
 from __future__ import annotations
 
+import dataclasses
 import struct
 import time
 from collections import deque
@@ -160,6 +161,10 @@ class ParticipantNode(Node):
         self.window_steps = window_steps
         self.done: Future = Future()
         self._expected = dict(expected_subscribers)
+        params = getattr(core.model, "params", None)
+        if params is not None and dataclasses.is_dataclass(params):   # the physics, read-only, described
+            from .rosparams.declare import declare_parameters
+            declare_parameters(self, params)
         qos = data_qos(window_steps)
         self._pubs = {p: self.create_publisher(PORTS[p].msg_type, PORTS[p].topic, qos)
                       for p in core.model.outputs}

@@ -108,10 +108,13 @@ class Twin:
                  on_progress: Optional[Callable[[int], None]] = None,
                  is_alive: Optional[Callable[[str], Optional[str]]] = None,
                  extra_nodes: Callable[[Any], Sequence[Any]] = lambda ctx: (),
-                 coordinator_options: Optional[Mapping[str, Any]] = None):
+                 coordinator_options: Optional[Mapping[str, Any]] = None,
+                 rcl_args: Optional[Sequence[str]] = None):
         self.spec = spec
         self.context = rclpy.Context()
         kwargs = {} if domain_id is None else {"domain_id": domain_id}
+        if rcl_args:                # e.g. ["mgs", "--ros-args", "-r", "/clock:=/x"]: remaps for every node here
+            kwargs["args"] = list(rcl_args)
         rclpy.init(context=self.context, **kwargs)
         try:
             self.executor = EventsExecutor(context=self.context)

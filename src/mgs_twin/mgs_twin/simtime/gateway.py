@@ -203,7 +203,9 @@ class SimTimeGateway(Node):
 
     def label(self, name: str) -> str:
         d = self.decls[name]
-        return f"ordinary node {d.node!r} (in place of {name!r})" if d.node else f"the ordinary node in place of {name!r}"
+        if d.node:
+            return f"ordinary node {d.node!r} (in place of {name!r})"
+        return f"the ordinary node in place of {name!r}"
 
     def publishers_of(self, name: str, port: str) -> List[str]:
         infos = self.get_publishers_info_by_topic(self.topic(port))
@@ -218,8 +220,11 @@ class SimTimeGateway(Node):
         """Why the ordinary node ``name`` cannot be stepped yet (None when it can)."""
         d = self.decls[name]
         for p in d.outputs:
-            if not self.publishers_of(name, p):
+            pubs = self.publishers_of(name, p)
+            if not pubs:
                 return f"{self.label(name)}: nothing publishes {self.topic(p)} (not started, or another topic)"
+            if any("_UNKNOWN_" in fq for fq in pubs):
+                return f"{self.label(name)}: discovering the node that publishes {self.topic(p)}"
         for p in d.inputs:
             if p in PORTS and self._pubs[p].get_subscription_count() < 1:
                 return f"{self.label(name)}: nothing subscribes {self.topic(p)}"
@@ -317,6 +322,10 @@ class SimTimeGateway(Node):
         no_clock = self._without_clock(name, port)
         if no_clock:
             self.fail(name, f"{head} published on {topic} (stamp {stamp * 1e-9:.6f} s) but {no_clock}")
+        elif stamp > self.end_ns:
+            self.fail(name, f"{head} published on {topic} stamped {stamp * 1e-9:.6f} s, beyond the run's end "
+                            f"({self.end_ns * 1e-9:g} s): wall-clock time? run it with use_sim_time:=true "
+                            f"(--ros-args -p use_sim_time:=true)")
         elif k == 0:
             self.fail(name, f"{head} published on {topic} (stamp {stamp * 1e-9:.6f} s) before the twin's first "
                             f"step at t = {self.dt_ns * 1e-9:.6f} s: publish only when your timer or input fires")
@@ -340,6 +349,8 @@ class SimTimeGateway(Node):
         clock_subs = {(i.node_namespace.rstrip("/") + "/" + i.node_name)
                       for i in self.get_subscriptions_info_by_topic("/clock")}
         for fq in self.publishers_of(name, port):
+            if "_UNKNOWN_" in fq:         # the graph has the endpoint but not yet its node's name
+                continue
             if fq not in clock_subs:
                 return (f"{fq} does not subscribe /clock: run it with use_sim_time:=true "
                         f"(--ros-args -p use_sim_time:=true)")

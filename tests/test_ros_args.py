@@ -1,0 +1,104 @@
+"""ROS-native configuration (mgs_twin/rosparams): --ros-args on the mgs command line,
+rcl parameter files with /** and node names, refusals that name the parameter, and the
+models' parameters declared read-only on the twin's nodes."""
+import pytest
+
+from mgs_twin.config import ParameterError
+from mgs_twin.rosparams import RosArgsError, split_ros_args
+from mgs_twin.rosparams.files import load_rcl_file, overrides_from_ros_args
+from mgs_twin.scenario import load_scenario
+
+SC = load_scenario("default")
+
+
+def test_ros_args_are_split_off_and_parsed(tmp_path):
+    f = tmp_path / "p.yaml"
+    f.write_text("/**:\n  ros__parameters: {}\n")
+    rest, ros = split_ros_args(["run", "default", "--ros-args", "-p", "controller:iq_max:=20.0", "-p",
+                                "use_sim_time:=true", "--params-file", str(f), "-r", "/clock:=/other_clock",
+                                "-r", "__ns:=/twin2", "--", "--duration", "0.1"])
+    assert rest == ["run", "default", "--duration", "0.1"]
+    assert ros.params == [("controller", "iq_max", 20.0), (None, "use_sim_time", True)]
+    assert ros.params_files == [f] and ros.namespace == "/twin2"
+    assert ros.remaps == [(None, "/clock", "/other_clock")]
+    assert ros.rcl_args() == ["mgs", "--ros-args", "-r", "/clock:=/other_clock"]
+
+
+@pytest.mark.parametrize("argv, pattern", [
+    (["--ros-args", "-x"], r"'-x' is not an argument the twin takes"),
+    (["--ros-args", "-p"], r"-p: a value is missing"),
+    (["--ros-args", "-p", "iq_max=3"], r"expected \[NODE:\]NAME:=VALUE"),
+    (["--ros-args", "--params-file", "/nonexistent.yaml"], r"no such file"),
+    (["--ros-args", "-r", "__ns:=relative"], r"a namespace is absolute"),
+])
+def test_bad_ros_args_are_refused_naming_them(argv, pattern):
+    with pytest.raises(RosArgsError, match=pattern):
+        split_ros_args(argv)
+
+
+def test_an_rcl_file_with_wildcard_and_qualified_names(tmp_path):
+    f = tmp_path / "params.yaml"
+    f.write_text("/**:\n  ros__parameters:\n    iq_max: 20.0\n"
+                 "/mgs/gearbox:\n  ros__parameters:\n    mesh.half_backlash: 8.0e-5\n"
+                 "motor:\n  ros__parameters:\n    motor:\n      v_dc: 540.0\n")
+    ov = load_rcl_file(f, SC)
+    assert ov["controller"] == {"iq_max": 20.0}
+    assert ov["gearbox"]["mesh"] == {"half_backlash": 8.0e-5}
+    assert ov["motor"]["motor"] == {"v_dc": 540.0}
+    _, ros = split_ros_args(["--ros-args", "--params-file", str(f), "-p", "gearbox:bearing1.clearance:=3.0e-5"])
+    ov = overrides_from_ros_args(ros, SC)
+    assert ov["gearbox"]["bearing1"] == {"clearance": 3.0e-5}
+
+
+@pytest.mark.parametrize("text, pattern", [
+    ("/mgs/brake:\n  ros__parameters: {x: 1}\n", r"unknown node '/mgs/brake'"),
+    ("/**:\n  ros__parameters: {no_such_gain: 1.0}\n", r"unknown parameter 'no_such_gain' for any of the twin's nodes"),
+    ("controller:\n  ros__parameters: {nope: 1.0}\n", r"controller\.nope: unknown field; fields of SpeedLoopParams"),
+    ("controller:\n  ros__parameters: {iq_max: fast}\n", r"iq_max: must be a number"),
+    ("controller:\n  ros__parameters: {iq_max: -5.0}\n", r"iq_max"),
+])
+def test_a_bad_parameter_is_refused_naming_it(tmp_path, text, pattern):
+    f = tmp_path / "bad.yaml"
+    f.write_text(text)
+    _, ros = split_ros_args(["--ros-args", "--params-file", str(f)])
+    with pytest.raises(ParameterError, match=pattern) as err:
+        overrides_from_ros_args(ros, SC)
+    assert "bad.yaml" in str(err.value)
+
+
+def test_mgs_run_refuses_bad_ros_args_before_anything_runs(capsys):
+    from mgs_twin.cli import main
+    assert main(["run", "--duration", "0.01", "--no-bag", "--ros-args", "-p", "gearbox:mesh.nothing:=1.0"]) == 2
+    assert "--ros-args -p: gearbox.mesh.nothing: unknown field; fields of" in capsys.readouterr().err
+    assert main(["bag", "info", "nowhere", "--ros-args", "-q"]) == 2
+    assert "'-q' is not an argument the twin takes" in capsys.readouterr().err
+
+
+@pytest.mark.ros
+def test_mgs_run_applies_ros_args_and_the_nodes_declare_their_parameters(tmp_path, capsys):
+    import os
+    import subprocess
+    import sys
+    env = dict(os.environ, ROS_LOG_DIR=str(tmp_path / "log"))
+    r = subprocess.run([sys.executable, "-m", "mgs_twin.cli", "run", "--duration", "0.05", "--no-bag",
+                        "--ros-args", "-p", "controller:iq_max:=12.5", "-r", "/diagnostics:=/mgs_diag"],
+                       env=env, capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0 and "run completed" in r.stdout, r.stdout[-2000:] + r.stderr[-2000:]
+    import rclpy
+    from mgs_twin.lockstep import ParticipantNode
+    from mgs_twin.participants import build_models
+    from mgs_twin.schedule import OperatingSchedule, ParticipantCore
+    (m,) = build_models(["controller"], SC, parameters={"controller": {"iq_max": 12.5}})
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    try:
+        node = ParticipantNode(ParticipantCore(m, ("drivetrain",), OperatingSchedule(SC), SC.step_ns, SC.duration_ns),
+                               {}, context=ctx)
+        assert node.get_parameter("iq_max").value == 12.5
+        d = node.describe_parameter("iq_max")
+        assert d.read_only and "[A]" in d.description
+        (res,) = node.set_parameters([rclpy.parameter.Parameter("iq_max", value=3.0)])
+        assert not res.successful and "read-only" in res.reason
+        node.destroy_node()
+    finally:
+        rclpy.shutdown(context=ctx)
