@@ -102,3 +102,18 @@ def test_mgs_run_applies_ros_args_and_the_nodes_declare_their_parameters(tmp_pat
         node.destroy_node()
     finally:
         rclpy.shutdown(context=ctx)
+
+
+@pytest.mark.ros
+def test_mgs_run_keeps_discovery_on_this_host_unless_asked(tmp_path):
+    import os
+    import subprocess
+    import sys
+    code = ("import os, sys; from mgs_twin import cli, api\n"
+            "api.run_twin = lambda *a, **k: (print('RANGE', os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE']), "
+            "sys.exit(0))\n"
+            "cli.main(sys.argv[1:])\n")
+    env = {k: v for k, v in os.environ.items() if k != "ROS_AUTOMATIC_DISCOVERY_RANGE"}
+    out = [subprocess.run([sys.executable, "-c", code, "run", "--no-bag", *extra], env=env, capture_output=True,
+                          text=True, timeout=120).stdout for extra in ([], ["--discovery", "subnet"])]
+    assert "RANGE LOCALHOST" in out[0] and "RANGE SUBNET" in out[1], out

@@ -51,6 +51,9 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--processes", action="store_true", help="one process per node")
     r.add_argument("--rate", type=float, metavar="X", help="pace to the wall clock times X (default: as fast as possible)")
     r.add_argument("--domain", type=int, metavar="N", help="ROS domain id (default: ROS_DOMAIN_ID)")
+    r.add_argument("--discovery", choices=("localhost", "subnet"), default=None,
+                   help="ROS_AUTOMATIC_DISCOVERY_RANGE of the twin's nodes (default: localhost, unless the "
+                        "environment sets it; subnet lets nodes on other hosts join)")
 
     u = sub.add_parser("up", help="start the twin and your nodes from a bring-up file (mgs_twin/bringup)")
     u.add_argument("file", type=Path, help="bring-up YAML (mgs_twin/bringup/config.py documents it)")
@@ -129,6 +132,10 @@ def _run(a) -> int:
     except (ScenarioError, ParameterError) as exc:
         print(f"mgs run: {exc}", file=sys.stderr)
         return 2
+    import os
+    if a.discovery is not None or "ROS_AUTOMATIC_DISCOVERY_RANGE" not in os.environ:
+        # who may talk to the twin: this host only unless asked (inherited by --processes children)
+        os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = (a.discovery or "localhost").upper()
     try:
         rep = run_twin(scenario, bag_dir=a.bag, record=not a.no_bag, processes=a.processes, rate=a.rate,
                        domain_id=a.domain, compression=a.compression, parameters=parameters,
