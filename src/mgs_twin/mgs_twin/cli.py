@@ -195,8 +195,10 @@ def main(argv: Optional[List[str]] = None) -> int:
         return 2
     a = _parser().parse_args(argv)
     a.ros_args = ros
-    if not ros.empty and a.verb not in ("run", "up", "replay", "live", "rig-emulator"):
-        print(f"mgs {a.verb}: --ros-args ignored (this command starts no ROS node)", file=sys.stderr)
+    if not ros.empty and a.verb != "run":
+        # accepted everywhere (scripts pass them through); applied by mgs run, by mgs up per node (its file)
+        print(f"mgs {a.verb}: --ros-args accepted but not applied (mgs run applies them; mgs up takes "
+              f"params and remaps per node in its file)", file=sys.stderr)
     if a.verb == "run":
         return _run(a)
     if a.verb == "up":
