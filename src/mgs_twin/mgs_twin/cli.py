@@ -13,6 +13,7 @@
     mgs rerun BAG
     mgs sweep [--out DIR] [--duration S]
     mgs scenarios
+    mgs up FILE.yaml [--until S] [--bag DIR | --no-bag] [--domain N]
 
 Exit codes: 0 success, 1 the run or the command failed, 2 bad input (named).
 """
@@ -51,6 +52,16 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--processes", action="store_true", help="one process per node")
     r.add_argument("--rate", type=float, metavar="X", help="pace to the wall clock times X (default: as fast as possible)")
     r.add_argument("--domain", type=int, metavar="N", help="ROS domain id (default: ROS_DOMAIN_ID)")
+    r.add_argument("--discovery", choices=("localhost", "subnet"), default=None,
+                   help="ROS_AUTOMATIC_DISCOVERY_RANGE of the twin's nodes (default: localhost, unless the "
+                        "environment sets it; subnet lets nodes on other hosts join)")
+
+    u = sub.add_parser("up", help="start the twin and your nodes from a bring-up file (mgs_twin/bringup)")
+    u.add_argument("file", type=Path, help="bring-up YAML (mgs_twin/bringup/config.py documents it)")
+    u.add_argument("--until", type=float, metavar="S", help="simulated time to run to (default: the scenario's end)")
+    u.add_argument("--bag", type=Path, metavar="DIR", help="folder for the run's bag (default: a new folder in bags/)")
+    u.add_argument("--no-bag", action="store_true", help="do not record")
+    u.add_argument("--domain", type=int, metavar="N", help="ROS domain id (default: a free private one)")
 
     d = sub.add_parser("diagnose", help="run the monitor over a bag offline and write a report")
     d.add_argument("bag", type=Path)
@@ -116,14 +127,26 @@ def _run(a) -> int:
             seed=a.seed, controller=a.controller)
         if a.rate is not None and not a.rate > 0:
             raise ScenarioError(f"--rate must be positive, got {a.rate}")
-        parameters = check_parameter_file(a.params, scenario) if a.params else None
+        from .rosparams.files import load_rcl_file, overrides_from_ros_args
+        ros = a.ros_args
+        parameters = load_rcl_file(a.params, scenario) if a.params else {}   # --params: the rcl format
+        parameters = overrides_from_ros_args(ros, scenario, base=parameters) or None
+        if ros.namespace not in (None, "/mgs"):
+            raise ScenarioError(f"--ros-args -r __ns:={ros.namespace}: mgs run keeps the twin in /mgs "
+                                f"(another namespace is not supported yet)")
+        if ros.rcl_args() and a.processes:
+            raise ScenarioError("--ros-args remaps apply to the twin's process: not with --processes")
     except (ScenarioError, ParameterError) as exc:
         print(f"mgs run: {exc}", file=sys.stderr)
         return 2
+    import os
+    if a.discovery is not None or "ROS_AUTOMATIC_DISCOVERY_RANGE" not in os.environ:
+        # who may talk to the twin: this host only unless asked (inherited by --processes children)
+        os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = (a.discovery or "localhost").upper()
     try:
         rep = run_twin(scenario, bag_dir=a.bag, record=not a.no_bag, processes=a.processes, rate=a.rate,
                        domain_id=a.domain, compression=a.compression, parameters=parameters,
-                       topics=a.topics, exclude_topics=a.exclude)
+                       topics=a.topics, exclude_topics=a.exclude, rcl_args=a.ros_args.rcl_args() or None)
     except (FileExistsError, NotADirectoryError, ValueError, BagError) as exc:
         print(f"mgs run: {exc}", file=sys.stderr)
         return 2
@@ -148,10 +171,49 @@ def _run(a) -> int:
     return 0 if rep.ok else 1
 
 
+def _up(a) -> int:
+    from .bringup import BringupError, load_bringup
+    from .bringup.up import up
+    from .scenario import ScenarioError
+    from .testing import HarnessError, TwinError
+    try:
+        b = load_bringup(a.file)
+        opts = {"record": not a.no_bag}
+        if a.domain is not None:
+            opts["domain_id"] = a.domain
+        if not a.no_bag:
+            import time as _time
+            stamp = _time.strftime("%Y%m%d_%H%M%S")
+            folder = a.bag if a.bag is not None else Path("bags") / f"up_{a.file.stem}_{stamp}"
+            if folder.exists():
+                raise BringupError(f"--bag {folder}: exists already")
+            opts["workdir"] = folder
+        return up(b, until_s=a.until, **opts)
+    except (BringupError, ScenarioError, HarnessError, TypeError) as exc:
+        print(f"mgs up: {exc}", file=sys.stderr)
+        return 2
+    except TwinError as exc:
+        print(f"mgs up: {exc}", file=sys.stderr)
+        return 1
+
+
 def main(argv: Optional[List[str]] = None) -> int:
+    from .rosparams import RosArgsError, split_ros_args
+    try:
+        argv, ros = split_ros_args(sys.argv[1:] if argv is None else argv)
+    except RosArgsError as exc:
+        print(f"mgs: {exc}", file=sys.stderr)
+        return 2
     a = _parser().parse_args(argv)
+    a.ros_args = ros
+    if not ros.empty and a.verb != "run":
+        # accepted everywhere (scripts pass them through); applied by mgs run, by mgs up per node (its file)
+        print(f"mgs {a.verb}: --ros-args accepted but not applied (mgs run applies them; mgs up takes "
+              f"params and remaps per node in its file)", file=sys.stderr)
     if a.verb == "run":
         return _run(a)
+    if a.verb == "up":
+        return _up(a)
     if a.verb in ("live", "rig-emulator"):
         from .live_cli import main_live
         return main_live(a)

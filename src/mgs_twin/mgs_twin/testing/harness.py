@@ -26,7 +26,9 @@ import dataclasses
 import math
 import os
 import shutil
+import signal
 import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -34,9 +36,14 @@ from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple
 
 import numpy as np
 
+from ..simtime.spec import OrdinaryNode
 from .adapter import WIRING_ENV, AdapterError, External, check_model, write_wiring
 
 ALL_PORTS = ("command", "drive", "drivetrain", "vibration")
+#: set-point topics (mgs_twin.simtime.setpoints) the harness's bag records
+_SETPOINT_RECORD = {"setpoint/speed": "std_msgs/msg/Float64", "load/torque": "std_msgs/msg/Float64",
+                    "fault/crack_depth": "std_msgs/msg/Float64",
+                    "setpoint/applied": "mgs_interfaces/msg/ScenarioEvent"}
 PARTICIPANTS = ("controller", "motor", "gearbox")
 
 
@@ -112,6 +119,10 @@ class TwinHandle:
         self.twin = None
         self.closed = False
         self._procs: Dict[str, subprocess.Popen] = {}
+        self._stderr: Dict[str, Path] = {}
+        self._tails: Dict[str, Any] = {}          # name -> recent output lines (mgs up streams them)
+        self._beside: Dict[str, subprocess.Popen] = {}
+        self.gateway = None
         try:
             if isinstance(scenario, Scenario):
                 sc = scenario
@@ -132,6 +143,7 @@ class TwinHandle:
             own = [n for n in PARTICIPANTS if n not in replace]
             builtin = {m.name: m for m in build_models(own, sc, physics)}
             self.external: Dict[str, Tuple[Tuple[str, ...], Tuple[str, ...]]] = {}
+            self.ordinary: Dict[str, Any] = {}
             models: List[Any] = []
             for name in PARTICIPANTS:
                 r = replace.get(name)
@@ -139,9 +151,23 @@ class TwinHandle:
                     models.append(builtin[name])
                     continue
                 if isinstance(r, str):
-                    if r != "external":
-                        raise HarnessError(f"replace[{name!r}] = {r!r}: give a model, 'external' or External()")
-                    r = External()
+                    if r not in ("external", "ordinary"):
+                        raise HarnessError(f"replace[{name!r}] = {r!r}: give a model, 'external', External(), "
+                                           f"'ordinary' or OrdinaryNode()")
+                    r = External() if r == "external" else OrdinaryNode()
+                if isinstance(r, OrdinaryNode):
+                    from ..simtime.gateway import BridgeModel
+                    ref = build_models([name], sc, physics)[0]
+                    try:
+                        decl = r.resolved(ref.inputs, ref.outputs)
+                        ref_out = ref.initial_outputs(ref.initial_state())
+                        bridge = BridgeModel(name, decl.inputs, decl.outputs,
+                                             {p: ref_out[p] for p in decl.outputs if p in ref_out})
+                    except ValueError as exc:
+                        raise HarnessError(str(exc)) from None
+                    self.ordinary[name] = decl
+                    models.append(bridge)
+                    continue
                 if isinstance(r, External):
                     ref = None if (r.inputs and r.outputs) else build_models([name], sc, physics)[0]
                     decl = _Declared(name, tuple(r.inputs or ref.inputs), tuple(r.outputs or ref.outputs))
@@ -164,6 +190,9 @@ class TwinHandle:
             self.listeners: Dict[str, Tuple[str, ...]] = {"probe": self.ports}
             if record:
                 self.listeners["recorder"] = rec_ports
+            if self.ordinary and self.external:
+                raise HarnessError(f"ordinary nodes {sorted(self.ordinary)} and lock-step participants in other "
+                                   f"processes {sorted(self.external)} cannot be mixed in one twin")
             self.wiring = wire(models, self.listeners)   # WiringError names port and models
             self.models = models
             self.port_table = {m.name: (tuple(m.inputs), tuple(m.outputs)) for m in models}
@@ -194,14 +223,63 @@ class TwinHandle:
         env[WIRING_ENV] = str(self.wiring_path)
         return env
 
-    def spawn(self, name: str, args: Sequence[str], **popen_kw: Any) -> subprocess.Popen:
-        """Start the external participant ``name`` as ``args`` (a command line),
-        watched: if it exits the run fails naming it."""
-        if name not in self.external:
-            raise HarnessError(f"participant {name!r} is not external here; external: {sorted(self.external)}")
-        proc = subprocess.Popen(list(args), env=self.env(), **popen_kw)
+    def _child_env(self, extra: Optional[Mapping[str, str]] = None) -> Dict[str, str]:
+        """:meth:`env` plus ``extra``, this interpreter's folder first on ``PATH`` (``python3``
+        is the test's interpreter, as in an activated venv) and ``sys.path`` ahead of
+        ``PYTHONPATH``."""
+        child_env = self.env()
+        child_env.update(extra or {})
+        bindir = os.path.dirname(sys.executable)
+        child_env["PATH"] = os.pathsep.join([bindir, *[p for p in child_env.get("PATH", "").split(os.pathsep)
+                                                       if p and p != bindir]])
+        paths = [p for p in sys.path if p]
+        if child_env.get("PYTHONPATH"):
+            paths.append(child_env["PYTHONPATH"])
+        child_env["PYTHONPATH"] = os.pathsep.join(dict.fromkeys(paths))
+        return child_env
+
+    def spawn(self, name: str, args: Sequence[str], *, cwd: Optional[os.PathLike] = None,
+              env: Optional[Mapping[str, str]] = None, **popen_kw: Any) -> subprocess.Popen:
+        """Start the external participant or ordinary node ``name`` as ``args`` (a command
+        line), watched: if it exits the run fails naming it.
+
+        The child runs in ``cwd`` (default: this process's working directory) with
+        :meth:`env` plus ``env``, and this process's ``sys.path`` ahead of its
+        ``PYTHONPATH`` (so it imports what the test imports).  Its stderr goes to
+        ``<workdir>/<name>.stderr`` (and its tail into a start-up error) unless
+        ``stderr=`` is given.
+        """
+        if name not in self.external and name not in self.ordinary:
+            raise HarnessError(f"participant {name!r} is neither external nor an ordinary node here; "
+                               f"external: {sorted(self.external)}, ordinary: {sorted(self.ordinary)}")
+        child_env = self._child_env(env)
+        if "stderr" not in popen_kw:
+            log = self.workdir / f"{name}.stderr"
+            popen_kw["stderr"] = self._tmp.enter_context(open(log, "wb"))
+            self._stderr[name] = log
+        proc = subprocess.Popen(list(args), env=child_env, cwd=os.getcwd() if cwd is None else cwd, **popen_kw)
         self._procs[name] = proc
         return proc
+
+    def spawn_beside(self, name: str, args: Sequence[str], **popen_kw: Any) -> subprocess.Popen:
+        """Start a process beside the loop (a dashboard, a logger: not a participant) with
+        the twin's environment; it is stopped (SIGINT, SIGTERM, SIGKILL) at :meth:`close`."""
+        if name in self._beside or name in self._procs:
+            raise HarnessError(f"a process named {name!r} is already started")
+        env = self._child_env(popen_kw.pop("env", None))
+        proc = subprocess.Popen(list(args), env=env, **popen_kw)
+        self._beside[name] = proc
+        return proc
+
+    def stderr_tail(self, name: str, lines: int = 15) -> str:
+        """The last ``lines`` lines a spawned child wrote to stderr ("" if none kept)."""
+        if name in self._tails:
+            return "\n".join(list(self._tails[name])[-lines:])
+        log = self._stderr.get(name)
+        if log is None or not log.exists():
+            return ""
+        text = log.read_bytes().decode("utf-8", "replace").rstrip().splitlines()
+        return "\n".join(text[-lines:])
 
     def start(self) -> "TwinHandle":
         """Bring the ROS graph up and wait until every participant is ready (at most
@@ -210,10 +288,14 @@ class TwinHandle:
             raise TwinError("the twin was closed")
         if self.twin is None:
             from ..runtime import Twin
+            stall = self.stall_timeout_s
+            if self.ordinary:   # the gateway names a silent node before the coordinator's stall check
+                stall = max(stall, max(d.step_timeout_s for d in self.ordinary.values()) + 1.0)
             self.twin = Twin(self.spec, domain_id=self.domain_id, pacing="paused", local=(),
-                             stall_timeout_s=self.stall_timeout_s,
+                             stall_timeout_s=stall,
                              startup_timeout_s=self.startup_timeout_s,
-                             is_alive=self._is_alive, extra_nodes=self._nodes)
+                             is_alive=self._is_alive, extra_nodes=self._nodes,
+                             coordinator_options={"publish_clock": not self.ordinary})
         self._spin_until(lambda: self.twin.coordinator.started, "start-up", self.startup_timeout_s + 5)
         return self
 
@@ -221,19 +303,36 @@ class TwinHandle:
         from ..probe import PortProbe
         from ..recorder import RecorderNode
         from .adapter import make_node
-        nodes = [make_node(m, self.scenario, self.port_table, self.listeners, context=ctx)
-                 for m in self.models if m.name not in self.external]
+        bus = None
+        if self.ordinary:       # every participant here, on one bus; the gateway owns /clock
+            from ..simtime.gateway import build_loop
+            bus, nodes, self.gateway = build_loop(self.models, self.ordinary, self.scenario, context=ctx)
+            nodes.append(self.gateway)
+        else:
+            nodes = [make_node(m, self.scenario, self.port_table, self.listeners, context=ctx)
+                     for m in self.models if m.name not in self.external]
         self.probe = PortProbe(self.ports, context=ctx, name="test_probe")
         nodes.append(self.probe)
         self.recorder = None
         if self.record:
             self.recorder = RecorderNode(self.bag_dir, self.listeners["recorder"], context=ctx,
-                                         dt_ns=self.scenario.step_ns,
+                                         dt_ns=self.scenario.step_ns, record_topics=_SETPOINT_RECORD,
                                          metadata={"scenario": self.scenario.text,
                                                    "scenario_source": self.scenario.source,
                                                    "physics": self.spec.physics,
-                                                   "replaced_participants": _replaced_text(self)})
+                                                   "replaced_participants": _replaced_text(self),
+                                                   "replaced_by": _replaced_by(self)})
             nodes.append(self.recorder)
+        if bus is not None:
+            for n in nodes[-2 if self.record else -1:]:
+                n.attach(bus, n.ports)
+        from ..simtime.setpoints import SetpointNode
+        cores = [n.core for n in nodes if hasattr(n, "core")]
+        self.setpoints = SetpointNode(lambda: None if self.external else cores,
+                                      lambda: None if self.twin is None else self.twin.coordinator, context=ctx)
+        nodes.append(self.setpoints)
+        if bus is not None:
+            self.gateway.own_nodes |= {n.get_fully_qualified_name() for n in nodes}
         return nodes
 
     def _is_alive(self, name: str) -> Optional[str]:
@@ -241,7 +340,14 @@ class TwinHandle:
         if p is None:
             return None
         rc = p.poll()
-        return None if rc is None else f"its process exited with code {rc}"
+        if rc is None:
+            return None
+        why = f"its process exited with code {rc}"
+        if name in self.ordinary and self.gateway is not None:
+            topics = ", ".join(self.gateway.topic(q) for q in self.ordinary[name].outputs)
+            why = f"{self.gateway.label(name)}, which publishes {topics}: {why}"
+        tail = self.stderr_tail(name)
+        return why + (f"; its stderr ends:\n{tail}" if tail else "")
 
     # -- driving -------------------------------------------------------------------
     @property
@@ -309,23 +415,36 @@ class TwinHandle:
             if c.done.done():
                 r = c.done.result()
                 if not r.ok:
+                    if not c.started:
+                        self._raise_if_exited_at_start()
                     raise TwinError(self._explain(r.message))
                 if cond():
                     break
                 raise TwinError(f"the run ended ({r.message}) before {what}")
-            if not c.started:     # the coordinator watches processes only once running
-                for name, proc in self._procs.items():
-                    if proc.poll() is not None:
-                        raise TwinError(f"twin failed: external participant {name!r} exited with code "
-                                        f"{proc.returncode} before the run started")
+            if not c.started:     # a child that exits before the run starts: named with its stderr
+                self._raise_if_exited_at_start()
             if time.monotonic() > deadline:
                 raise TwinError(f"{what} not reached within {timeout_s:g} s of wall time: "
                                 f"{c._stall_diagnosis(time.monotonic())}")
             ex.spin_once(timeout_sec=0.05)
 
+    def _raise_if_exited_at_start(self) -> None:
+        for name, proc in self._procs.items():
+            if proc.poll() is not None:
+                tail = self.stderr_tail(name)
+                kind = "ordinary node" if name in self.ordinary else "external participant"
+                raise TwinError(f"twin failed: {kind} {name!r} exited with code {proc.returncode} before the run "
+                                f"started" + (f"; its stderr ends:\n{tail}" if tail else ""))
+
     def _explain(self, message: str) -> str:
         """The coordinator's message, led by the external participants that never joined
         (the twin's own participants then wait for them too, and are listed with them)."""
+        if "did not become ready" in message and self.ordinary and self.gateway is not None:
+            why = [self.gateway.problem(n) for n in self.ordinary]
+            why = [w for w in why if w]
+            tails = [f"stderr of {n!r} ends:\n{self.stderr_tail(n)}" for n in self.ordinary if self.stderr_tail(n)]
+            if why:
+                return "twin failed: " + "; ".join(why) + "".join("\n" + t for t in tails) + f"\nCoordinator: {message}"
         if "did not become ready" in message:
             silent = [n for n in self.external
                       if f"'{n}'" in message and n not in self.twin.coordinator.ready
@@ -336,6 +455,32 @@ class TwinHandle:
                         f"handle.spawn({silent[0]!r}, [...]) or run mgs_twin.testing.run_participant(model) "
                         f"in a process with handle.env(). Coordinator: {message}")
         return f"twin failed: {message}"
+
+    def wait_until(self, condition, timeout_s: float = 5.0, what: str = "the condition") -> None:
+        """Spin the twin's nodes (simulated time does not advance by itself: the twin is
+        paused) until ``condition()`` holds; :class:`TwinError` naming ``what`` after
+        ``timeout_s`` of wall time."""
+        self.start()
+        self._spin_until(condition, what, timeout_s)
+
+    def wait_for_topic(self, topic: str, publishers: int = 1, timeout_s: float = 5.0) -> None:
+        """Wait until ``topic`` (absolute, or relative to ``/mgs``) has at least
+        ``publishers`` publishers other than the twin's own; :class:`TwinError`
+        naming the topic and what publishes it otherwise."""
+        self.start()
+        full = topic if topic.startswith("/") else f"/mgs/{topic}"
+        own = {n.get_fully_qualified_name() for n in self.twin.extra}
+        node = self.twin.coordinator
+
+        def others():
+            return [f"{i.node_namespace.rstrip('/')}/{i.node_name}" for i in node.get_publishers_info_by_topic(full)
+                    if f"{i.node_namespace.rstrip('/')}/{i.node_name}" not in own]
+
+        try:
+            self._spin_until(lambda: len(others()) >= publishers, f"{publishers} publisher(s) on {full}", timeout_s)
+        except TwinError:
+            raise TwinError(f"{full}: {len(others())} publisher(s) other than the twin's within {timeout_s:g} s, "
+                            f"expected {publishers} ({others() or 'none'})") from None
 
     # -- set-points ------------------------------------------------------------------
     def _event(self, port: str, value: float) -> float:
@@ -371,14 +516,46 @@ class TwinHandle:
                                f"(pass ports= to the fixture)")
         return p
 
-    def messages(self, port: str) -> List[Tuple[float, Any]]:
-        """Every message of ``port`` so far, decoded: [(stamp [ns], value), ...] in stamp order."""
+    def messages(self, port: str, end_s: Optional[float] = None) -> List[Tuple[int, Any]]:
+        """Every message of ``port`` up to ``end_s`` (default: the current time), decoded:
+        [(stamp [ns], value), ...] in stamp order.  Runs the twin on to ``end_s`` first
+        if it is not there yet, as :meth:`collect` does."""
         from ..conversions import PORTS
         p = self._port(port)
+        if end_s is not None and end_s > self.t + 1e-12:
+            self.run_until(end_s)
         if self.twin is None:
             return []
         dec = PORTS[p].decode
-        return [(s, dec(b)[1]) for s, b in sorted(self.probe.received[p], key=lambda x: x[0])]
+        hi = None if end_s is None else _ns(end_s, "end_s")
+        return [(s, dec(b)[1]) for s, b in sorted(self.probe.received[p], key=lambda x: x[0])
+                if hi is None or s <= hi]
+
+    def diagnosis(self, end_s: Optional[float] = None) -> List[Dict[str, Any]]:
+        """The twin's condition monitor (``mgs_twin.monitoring.default_monitor``) over what
+        the twin produced up to ``end_s`` (runs on to it first): one dict per analysis
+        window (``t_start_s``, ``t_end_s``, ``indicators``, ``levels`` per subsystem,
+        ``reasons``), as ``mgs diagnose`` reports them.  Needs the ports
+        ``drivetrain``, ``drive`` and ``vibration`` (the default ``ports``)."""
+        from ..monitoring import default_monitor, feed, result_to_dict
+        need = ("drivetrain", "drive", "vibration")
+        lacking = [p for p in need if p not in self.ports]
+        if lacking:
+            raise HarnessError(f"the monitor needs ports {list(need)}; this twin does not collect {lacking} "
+                               f"(pass ports= to the fixture)")
+        msgs = sorted((s, i, p, v) for i, p in enumerate(need) for s, v in self.messages(p, end_s))
+        monitor = default_monitor()
+        for s, _, p, v in msgs:
+            feed(monitor, p, s, v)
+        return [result_to_dict(w) for w in monitor.poll() + monitor.flush()]
+
+    def verdict(self, end_s: Optional[float] = None) -> Dict[str, str]:
+        """The monitor's levels per subsystem (``"OK"``, ``"WARN"``, ``"ERROR"``, ``"UNKNOWN"``)
+        in its last complete window up to ``end_s``; see :meth:`diagnosis`."""
+        windows = self.diagnosis(end_s)
+        if not windows:
+            raise TwinError(f"no complete monitor window up to t = {self.t:g} s: run the twin longer")
+        return dict(windows[-1]["levels"])
 
     def latest(self, port: str) -> Any:
         """The value of the latest message of ``port`` (its port value type)."""
@@ -423,12 +600,11 @@ class TwinHandle:
                     self.recorder.close()
                 self.twin.shutdown()
         finally:
-            for proc in self._procs.values():
-                try:
-                    proc.wait(timeout=5)
-                except subprocess.TimeoutExpired:
-                    proc.kill()
-                    proc.wait()
+            for name, proc in self._procs.items():
+                # lock-step participants leave on the stop grant; ordinary nodes spin until told
+                _stop_process(proc, first_wait_s=0.0 if name in self.ordinary else 5.0)
+            for proc in reversed(list(self._beside.values())):
+                _stop_process(proc, first_wait_s=0.0)
             self._stack.close()
 
     def discard(self) -> None:
@@ -459,6 +635,26 @@ class TwinHandle:
         self.discard()
 
 
+def _stop_process(proc: subprocess.Popen, first_wait_s: float = 5.0, grace_s: float = 3.0) -> Optional[int]:
+    """Stop a child gracefully before forcefully: wait ``first_wait_s``, then SIGINT
+    (rclpy shuts down cleanly), SIGTERM, SIGKILL, ``grace_s`` apart.  Returns its code."""
+    steps = [(None, first_wait_s), (signal.SIGINT, grace_s), (signal.SIGTERM, grace_s), (signal.SIGKILL, grace_s)]
+    for sig, wait_s in steps:
+        if proc.poll() is not None:
+            return proc.returncode
+        if sig is not None:
+            try:
+                proc.send_signal(sig)
+            except ProcessLookupError:
+                return proc.poll()
+        if wait_s > 0:
+            try:
+                return proc.wait(timeout=wait_s)
+            except subprocess.TimeoutExpired:
+                continue
+    return proc.poll()
+
+
 class _Declared:
     """The ports of a participant in another process (wiring only: it never steps here)."""
 
@@ -469,6 +665,23 @@ class _Declared:
         raise AdapterError(f"participant {self.name!r} runs in another process")
 
     initial_outputs = step = initial_state
+
+
+def _replaced_by(handle: "TwinHandle") -> str:
+    """What stood in for each replaced participant, ``name=what`` joined by ``;``
+    (``mgs rerun`` cannot reproduce these: the bag says so)."""
+    out = []
+    for name, m in zip(PARTICIPANTS, handle.models):
+        if _is_builtin(m):
+            continue
+        if name in handle.ordinary:
+            what = f"ordinary ROS node {handle.ordinary[name].node or '?'} (sim-time lock-step)"
+        elif name in handle.external:
+            what = "a lock-step participant in another process"
+        else:
+            what = f"{type(m).__module__}.{type(m).__qualname__} (in the test's process)"
+        out.append(f"{name}={what}")
+    return ";".join(out)
 
 
 def _replaced_text(handle: "TwinHandle") -> str:
