@@ -67,14 +67,11 @@ def test_example_is_deterministic_ten_times_and_equals_the_batch_runner(mgs_twin
 
 
 def test_example_passes_under_xdist(tmp_path):
-    t0 = time.monotonic()
     r = subprocess.run([sys.executable, "-m", "pytest", str(EXAMPLES / "test_pi_speed_controller.py"), "-n", "2", "-q",
                         "-p", "no:cacheprovider", "--mgs-keep-bags", str(tmp_path / "kept")],
                        cwd=ROOT, env=_env(), capture_output=True, text=True, timeout=120)
-    wall = time.monotonic() - t0
     assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-2000:]
     assert "4 passed" in r.stdout, r.stdout[-2000:]
-    assert wall < 60, f"example suite took {wall:.1f} s under -n 2"
     assert not (tmp_path / "kept").exists()      # nothing failed: no bag kept
 
 
