@@ -17,7 +17,7 @@ ratios are dimensionless; kurtosis is the non-excess (Pearson) kurtosis.
 from __future__ import annotations
 
 import math
-from typing import Dict, Sequence
+from typing import Dict, Sequence, Tuple
 
 import numpy as np
 
@@ -25,7 +25,13 @@ __all__ = [
     "rms", "peak", "crest_factor", "kurtosis", "normalized_moment",
     "fm0", "fm4", "m6a", "m8a", "NA4Baseline",
     "sideband_energy_ratio", "sideband_level_db", "line_energy",
+    "order_energy", "energy_ratio", "envelope", "fault_evidence", "FAULT_PREFIXES",
 ]
+
+#: Name prefixes of the fault-evidence indicators (what a damaged tooth does), as
+#: against the mesh-line levels (``vib.mesh{k}_energy``, ``vib.rms``, ...), which
+#: move with load and speed and never decide a gear-mesh verdict alone.
+FAULT_PREFIXES = ("vib.sbfam_", "vib.env_", "vib.nb4", "vib.er", "vib.res_")
 
 
 def rms(x: np.ndarray) -> float:
@@ -171,3 +177,136 @@ def line_energy(spec: np.ndarray, n: int, n_revs: int, order: int) -> float:
     """E(o) = A(o)²/2  [unit²]: the mean square of the line at order o (Parseval)."""
     a = _amp(spec, n, order * n_revs)
     return 0.5 * a * a
+
+
+def order_energy(spec: np.ndarray, n: int, n_revs: int, order: float) -> float:
+    """Mean square [unit²] of the line at order ``order`` (may be non-integer)
+    of an n-sample record of n_revs whole revolutions (rfft ``spec``).
+
+    On the bin grid (order·n_revs an integer within 1e-6) this is A²/2 of
+    that bin (Parseval); off the grid (a shaft whose order is not a multiple
+    of 1/n_revs, e.g. the gear at z_p/z_g pinion orders) the line leaks into
+    the two neighbouring bins of the rectangular window and their energies
+    are summed (≥ 81 % of the line's energy is in those two bins; Harris,
+    Proc. IEEE 66 (1978) 51, the rectangular window's scalloping).  NaN
+    outside the spectrum.
+    """
+    b = order * n_revs
+    lo = int(math.floor(b + 1e-6))
+    bins = (lo,) if abs(b - round(b)) < 1e-6 else (lo, lo + 1)
+    e = 0.0
+    for k in bins:
+        if k <= 0 or k >= spec.size:
+            return float("nan")
+        a = 2.0 * abs(spec[k]) / n
+        e += 0.5 * a * a
+    return e
+
+
+def energy_ratio(tsa_x: np.ndarray, mesh_orders: Sequence[int], harmonics: int,
+                 shaft_orders: int = 2, sideband_orders: int = 1) -> float:
+    """ER = RMS(d) / RMS(y_regular)  [1] (Swansson 1980; Lebold 2000, §4.2).
+
+    y_regular: the TSA's shaft orders 1..shaft_orders, the mesh harmonics
+    h·z (every mesh order z in ``mesh_orders``, h = 1..harmonics) and their
+    first ``sideband_orders`` sidebands; d = TSA − mean − y_regular.  Heavy
+    wear or several damaged teeth move energy from the regular meshing into
+    d.  NaN when y_regular vanishes.
+    """
+    spec = np.fft.rfft(tsa_x)
+    keep = np.zeros(spec.size, dtype=bool)
+    keep[1:shaft_orders + 1] = True
+    for z in mesh_orders:
+        for h in range(1, harmonics + 1):
+            for j in range(-sideband_orders, sideband_orders + 1):
+                o = int(round(h * z)) + j
+                if 0 < o < spec.size:
+                    keep[o] = True
+    reg = np.where(keep, spec, 0.0)
+    d = spec.copy()
+    d[keep] = 0.0
+    d[0] = 0.0
+    r_reg = rms(np.fft.irfft(reg, n=tsa_x.size))
+    return float(rms(np.fft.irfft(d, n=tsa_x.size)) / r_reg) if r_reg > 0 else float("nan")
+
+
+def envelope(spec: np.ndarray, n: int, lo_bin: int, hi_bin: int) -> np.ndarray:
+    """|analytic signal| of the band [lo_bin, hi_bin) of an rfft ``spec`` of n
+    samples (Hilbert transform by FFT: the band's positive frequencies doubled;
+    Randall 2011, §3.3.2) [unit of the record], shape (n,)."""
+    full = np.zeros(n, dtype=complex)
+    lo, hi = max(lo_bin, 1), min(hi_bin, spec.size)
+    full[lo:hi] = 2.0 * spec[lo:hi]
+    return np.abs(np.fft.ifft(full))
+
+
+def fault_evidence(x_ang: np.ndarray, n_revs: int, meshes: Sequence[Tuple[str, float]],
+                   shafts: Sequence[Tuple[str, float]], sidebands: int, harmonics: int,
+                   shaft_orders: int = 2) -> Dict[str, Tuple[float, str]]:
+    """What a damaged tooth does, per mesh and per suspect shaft (pure).
+
+    ``x_ang`` is an angle-domain record of the reference shaft over n_revs
+    whole revolutions; ``meshes`` (name, order) are the mesh frequencies in
+    reference-shaft orders (teeth × the driving shaft's order), ``shafts``
+    (name, order) the shaft rates in reference-shaft orders.  A tooth fault
+    on a gear of shaft s modulates every mesh that gear takes part in once
+    per revolution of s: sidebands at h·z ± k·o_s and an envelope with lines
+    at k·o_s (McFadden 1986; Randall 2011, §5.4).
+
+    Returns name -> (value, unit):
+
+    ``vib.sbfam_{mesh}_h{h}_{shaft}``  sideband family Σ_{k=1}^{S} E(h z ± k o_s)
+        over the record's mean square [dB]: unit-free, so it holds for a
+        channel of unknown unit; it does not divide by the mesh line (which a
+        broken tooth can raise or lower).
+    ``vib.env_{mesh}_h{h}_{shaft}``  envelope of the band h z ± z/2 (Hilbert):
+        Σ_{k=1}^{S} E_env(k o_s) over the envelope's mean square [dB].
+    ``vib.nb4_{mesh}_h{h}``  kurtosis of that envelope computed on the TSA
+        (NB4 of Zakrajsek 1993 with the record's own variance, M = 1) [1].
+    ``vib.er``  energy ratio of the TSA (:func:`energy_ratio`) [1].
+    ``vib.res_rms``  RMS(residual)/RMS(TSA) [1], ``vib.res_kurt`` kurtosis of the
+        residual [1] (residual: TSA minus shaft orders 1..shaft_orders and the
+        mesh harmonics; Zakrajsek 1993).
+    """
+    x = np.asarray(x_ang, dtype=float)
+    n = x.size
+    R = int(n_revs)
+    spec = np.fft.rfft(x)
+    ms = float(np.mean((x - x.mean()) ** 2))
+    out: Dict[str, Tuple[float, str]] = {}
+    if not ms > 0:
+        return out
+    n_rev = n // R
+    avg = x.reshape(R, n_rev).mean(axis=0)
+    tspec = np.fft.rfft(avg)
+    db = "dB"
+    for mname, z in meshes:
+        for h in range(1, harmonics + 1):
+            c = h * z
+            if (c + sidebands * max((o for _, o in shafts), default=1.0)) * R >= spec.size - 1:
+                continue
+            half = 0.5 * z
+            env = envelope(spec, n, int(round((c - half) * R)), int(round((c + half) * R)))
+            espec = np.fft.rfft(env)
+            ems = float(np.mean((env - env.mean()) ** 2))
+            for sname, o in shafts:
+                e = sum(order_energy(spec, n, R, c - k * o) + order_energy(spec, n, R, c + k * o)
+                        for k in range(1, sidebands + 1) if c - k * o > 0)
+                out[f"vib.sbfam_{mname}_h{h}_{sname}"] = (10.0 * math.log10(max(e / ms, 1e-30)), db)
+                if ems > 0:
+                    ee = sum(order_energy(espec, n, R, k * o) for k in range(1, sidebands + 1))
+                    out[f"vib.env_{mname}_h{h}_{sname}"] = (10.0 * math.log10(max(ee / ems, 1e-30)), db)
+            tenv = envelope(tspec, n_rev, int(round(c - half)), int(round(c + half)))
+            out[f"vib.nb4_{mname}_h{h}"] = (kurtosis(tenv), "1")
+    mesh_int = [int(round(z)) for _, z in meshes if abs(z - round(z)) < 1e-9]
+    out["vib.er"] = (energy_ratio(avg, mesh_int, harmonics, shaft_orders), "1")
+    keep = [0] + list(range(1, shaft_orders + 1)) + [h * z for z in mesh_int for h in range(1, harmonics + 1)]
+    r = tspec.copy()
+    for k in keep:
+        if k < r.size:
+            r[k] = 0.0
+    res = np.fft.irfft(r, n=n_rev)
+    t_rms = rms(avg - avg.mean())
+    out["vib.res_rms"] = (rms(res) / t_rms if t_rms > 0 else float("nan"), "1")
+    out["vib.res_kurt"] = (kurtosis(res), "1")
+    return out

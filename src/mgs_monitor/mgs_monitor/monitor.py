@@ -123,6 +123,12 @@ class MonitorParams:
     current_channel: str = field(default="abc", metadata={
         "unit": "-", "source": "assumed: MCSA line amplitudes averaged over phases a, b, c "
                                "('a', 'b' or 'c' for one phase)"})
+    meshes: Tuple[Tuple[str, float], ...] = field(default=(), metadata={
+        "unit": "1/rev", "source": "the rig description (mgs_twin.rig_config): (stage, mesh order per "
+                                   "pinion revolution); empty: (('s1', z_pinion),)"})
+    shafts: Tuple[Tuple[str, float], ...] = field(default=(), metadata={
+        "unit": "1/rev", "source": "the rig description: (shaft, rate in pinion orders); empty: "
+                                   "(('pinion', 1), ('gear', z_pinion/z_gear))"})
     sidebands: int = param(3, "1", "assumed (Hanna 2011 use 6 for SER)", 1, 50, True)
     harmonics: int = param(3, "1", "assumed: f_m, 2f_m, 3f_m (Yao et al. 2024, §3.2: f_r, f_m, 2f_m)", 1, 20, True)
     warn_sigma: float = param(3.0, "1", "assumed: 3σ Shewhart limit (Montgomery 2009, ch. 6)", 0.1, 1e6)
@@ -175,6 +181,16 @@ class MonitorParams:
             raise ValueError(f"MonitorParams.min_samples_per_rev = {self.min_samples_per_rev}: must exceed "
                              f"2·(harmonics·z_pinion + sidebands) = "
                              f"{2 * (self.harmonics * self.z_pinion + self.sidebands)}")
+
+    @property
+    def mesh_orders(self) -> Tuple[Tuple[str, float], ...]:
+        """(stage, mesh order per pinion revolution) [1/rev]: ``meshes`` or the one stage."""
+        return self.meshes or (("s1", float(self.z_pinion)),)
+
+    @property
+    def shaft_orders(self) -> Tuple[Tuple[str, float], ...]:
+        """(shaft, rate in pinion orders) [1]: ``shafts`` or pinion and gear."""
+        return self.shafts or (("pinion", 1.0), ("gear", self.gear_order))
 
     @property
     def gear_order(self) -> float:
@@ -629,6 +645,9 @@ class ConditionMonitor:
                         ("m8a", ind.m8a(d)), ("na4", self._na4.update(r))):
             vals["vib." + name], units["vib." + name] = v, "1"
         vals["vib.tsa_rms"], units["vib.tsa_rms"] = ind.rms(avg), u
+        for name, (v, unit) in ind.fault_evidence(xa, R, p.mesh_orders, p.shaft_orders, S, H,
+                                                  p.residual_shaft_orders).items():
+            vals[name], units[name] = v, unit
         if p.keep_spectra:
             amp = 2.0 * np.abs(spec) / n
             amp[0] *= 0.5

@@ -3,8 +3,10 @@
     mgs run [SCENARIO] [--speed RPM] [--load NM] [--crack RATIO] [--duration S]
             [--step US] [--seed N] [--controller pi|smc] [--bag DIR | --no-bag]
             [--processes] [--rate X] [--domain N] [--topics T ...] [--exclude-topics T ...]
-    mgs diagnose BAG [--out DIR] [--no-figures]
+    mgs diagnose BAG [--out DIR] [--no-figures] [--rig CONFIG --baseline FILE] [--channel NAME] [--from S] [--to S]
     mgs bag info BAG
+    mgs bag import FILE... --rig CONFIG -o BAG [--sample-rate HZ] [--load L]
+    mgs baseline learn BAG... --rig CONFIG -o FILE [--channel NAME] [--from S] [--to S]
     mgs bag recover BAG
     mgs replay BAG [--rate X] [--clock [HZ]] [--clock-topics-all] [--topics T ...]
                [--remap OLD:=NEW ...] [--loop] [--start-offset S] [--playback-duration S]
@@ -55,6 +57,8 @@ def _parser() -> argparse.ArgumentParser:
     d.add_argument("bag", type=Path)
     d.add_argument("--out", type=Path, help="report folder (default: the bag folder)")
     d.add_argument("--no-figures", action="store_true")
+    from .rig.cli import add_baseline_parser, add_diagnose_options, add_import_parser
+    add_diagnose_options(d)
 
     b = sub.add_parser("bag", help="bag tools")
     bsub = b.add_subparsers(dest="bag_verb", required=True)
@@ -62,6 +66,8 @@ def _parser() -> argparse.ArgumentParser:
     bi.add_argument("bag", type=Path)
     br = bsub.add_parser("recover", help="make a bag whose writer was killed readable again")
     br.add_argument("bag", type=Path)
+    add_import_parser(bsub)
+    add_baseline_parser(sub)
 
     rp = sub.add_parser("replay", help="republish a bag with /clock (ros2 bag play conventions)")
     rp.add_argument("bag", type=Path)
@@ -137,6 +143,15 @@ def _run(a) -> int:
     return 0 if rep.ok else 1
 
 
+def _is_rig_bag(bag: Path) -> bool:
+    from .bag import BagError
+    from .rig.recording import is_rig_bag
+    try:
+        return is_rig_bag(bag)
+    except (BagError, OSError):
+        return False            # the twin's path reports what is wrong with the bag
+
+
 def main(argv: Optional[List[str]] = None) -> int:
     a = _parser().parse_args(argv)
     if a.verb == "run":
@@ -149,6 +164,10 @@ def main(argv: Optional[List[str]] = None) -> int:
         for name in available_scenarios():
             print(f"{name:16s} {load_scenario(name).description}")
         return 0
+    if (a.verb == "bag" and a.bag_verb == "import") or a.verb == "baseline" or (
+            a.verb == "diagnose" and (a.rig is not None or a.baseline is not None or _is_rig_bag(a.bag))):
+        from .rig.cli import main_rig
+        return main_rig(a)
     from .bag import BagError
     try:
         if a.verb == "diagnose":

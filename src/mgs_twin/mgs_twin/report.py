@@ -1,6 +1,13 @@
 """The report figure of a run or a bag (matplotlib, PNG), as the paper's Figs. 11-17 show it:
 spectra of the bearing-housing acceleration, the DTE and a phase current with
 f_r, the mesh harmonics and the sidebands marked, and the indicators over time.
+
+The tooth count, the pole pairs and the channel come from the monitor's
+parameters (``MonitorParams``, which follow the rig description,
+``RigConfig.monitor_params``); sample rates from the messages.  A rig bag's
+figure (:func:`write_rig_figure`) is drawn in the order domain of its
+reference shaft, with the described stages' mesh harmonics and the
+described shafts' sideband families marked.
 """
 from __future__ import annotations
 
@@ -17,13 +24,16 @@ def _spectrum(x: np.ndarray, fs: float):
     return np.fft.rfftfreq(x.size, 1.0 / fs), X
 
 
-def write_figure(bag_dir: Path, results: List, out_png: Path, last_s: float = 1.0) -> None:
+def write_figure(bag_dir: Path, results: List, out_png: Path, last_s: float = 1.0, params=None) -> None:
+    """The twin bag's figure; ``params``: MonitorParams (default: the twin's own rig)."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from mgs_monitor.monitor import MonitorParams
     from .bag import read_messages
     from .conversions import PORTS
+    p = params if params is not None else MonitorParams()
 
     # spectra over the steady tail only: from the start of the last run of non-transient
     # windows (a start-up ramp smears every line), at most last_s seconds
@@ -31,7 +41,7 @@ def write_figure(bag_dir: Path, results: List, out_png: Path, last_s: float = 1.
     for r in results:
         if r.valid and any(v.startswith("transient") for v in r.diagnosis.reasons.values()):
             t_from = r.t_end_ns
-    vib, cur, speeds = [], [], []
+    vib, cur, speeds, speed_t = [], [], [], []
     fs_v = fs_c = None
     channels = None
     for m in read_messages(bag_dir):
@@ -49,13 +59,15 @@ def write_figure(bag_dir: Path, results: List, out_png: Path, last_s: float = 1.
             st, s = PORTS["drivetrain"].decode(m.data)
             if st >= t_from:
                 speeds.append(s.pinion_speed)
+                speed_t.append(st)
     fig, axes = plt.subplots(2, 2, figsize=(13, 8))
-    f_r = float(np.mean(speeds[-int(last_s * 1000):])) / (2 * np.pi) if speeds else 0.0
-    f_m = 55 * f_r
+    tail = [w for w, t in zip(speeds, speed_t) if t >= speed_t[-1] - last_s * 1e9] if speeds else []
+    f_r = float(np.mean(tail)) / (2 * np.pi) if tail else 0.0
+    f_m = p.z_pinion * f_r
     if vib:
         V = np.concatenate(vib, axis=1)
         n = min(V.shape[1], int(last_s * fs_v))
-        for ax, name, title in ((axes[0, 0], "bearing1_y_acc", "bearing 1 housing acceleration y"),
+        for ax, name, title in ((axes[0, 0], p.vibration_channel, f"{p.vibration_channel} [{p.vibration_unit}]"),
                                 (axes[0, 1], "dte", "dynamic transmission error")):
             if name in channels:
                 f, X = _spectrum(V[channels.index(name), -n:], fs_v)
@@ -75,7 +87,7 @@ def write_figure(bag_dir: Path, results: List, out_png: Path, last_s: float = 1.
         n = min(I.size, int(last_s * fs_c))
         f, X = _spectrum(I[-n:], fs_c)
         ax = axes[1, 0]
-        f_e = 3 * f_r
+        f_e = p.pole_pairs * f_r
         ax.semilogy(f, X + 1e-30, lw=0.6)
         ax.set_xlim(0, max(10 * f_e, 1.0))
         ax.axvline(f_e, color="r", ls="--", lw=0.7)
@@ -96,6 +108,58 @@ def write_figure(bag_dir: Path, results: List, out_png: Path, last_s: float = 1.
         ax.set_title("indicators; last diagnosis: " + ", ".join(f"{k} {v}" for k, v in levels.items()),
                      fontsize=9)
     fig.suptitle(f"MGS Twin report: {Path(bag_dir).name} (f_r = {f_r:.2f} Hz, f_m = {f_m:.1f} Hz)")
+    fig.tight_layout()
+    fig.savefig(out_png, dpi=90)
+    plt.close(fig)
+
+
+def write_rig_figure(rec, rig, channel: str, track, verdicts, out_png: Path) -> None:
+    """A rig bag's figure: the order spectrum of ``channel`` on the reference shaft's
+    angle (the whole record), the described meshes' harmonics (red) and the shafts'
+    sideband families (orange), and the largest fault-evidence score per window
+    with its WARN limit."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from mgs_monitor.signals import resample_to_angle
+
+    x = rec.channel(channel)
+    th = track.theta
+    ok = np.flatnonzero(track.valid)
+    b0 = 2 * np.pi * np.ceil(th[ok[0] + 4] / (2 * np.pi))
+    R = int((th[ok[-1] - 4] - b0) // (2 * np.pi))
+    fig, axes = plt.subplots(2, 1, figsize=(13, 8))
+    meshes = rig.gearbox.mesh_orders()
+    shafts = rig.gearbox.shaft_orders()
+    if R >= 1:
+        xa = resample_to_angle(th, x, b0, R, 512)
+        o = np.arange(xa.size // 2 + 1) / R
+        a = 2 * np.abs(np.fft.rfft(xa - xa.mean())) / xa.size
+        ax = axes[0]
+        ax.semilogy(o, a + 1e-30, lw=0.5)
+        top = 3.5 * max(meshes.values()) if meshes else 100.0
+        ax.set_xlim(0, min(top, o[-1]))
+        for name, z in meshes.items():
+            for h in (1, 2, 3):
+                ax.axvline(h * z, color="r", ls="--", lw=0.7)
+                for so in shafts.values():
+                    for k in (1, 2, 3):
+                        for sgn in (-1, 1):
+                            ax.axvline(h * z + sgn * k * so, color="orange", ls=":", lw=0.5)
+        ax.set_xlabel(f"order [1/rev of shaft {rig.gearbox.reference_shaft}]")
+        ax.set_title(f"{rec.bag}, channel {channel} [{rec.units[rec.channels.index(channel)]}]: order spectrum "
+                     f"over {R} revolutions; mesh harmonics red, shaft sidebands orange\n{track.note}", fontsize=8)
+    ax = axes[1]
+    if verdicts:
+        t = [0.5 * (v.t_start_s + v.t_end_s) for v in verdicts]
+        ax.plot(t, [v.score for v in verdicts], marker="o", ms=3, label="largest fault-evidence score [σ]")
+        ax.plot(t, [v.limit_warn for v in verdicts], color="orange", label="WARN limit (Šidák)")
+        ax.set_xlabel(f"time [s] at {rec.fs:g} Hz")
+        ax.legend(fontsize=8)
+        n = len(verdicts)
+        flagged = sum(v.level in ("WARN", "ERROR") for v in verdicts)
+        ax.set_title(f"gear mesh: {flagged} of {n} windows WARN/ERROR", fontsize=9)
     fig.tight_layout()
     fig.savefig(out_png, dpi=90)
     plt.close(fig)

@@ -39,13 +39,53 @@ the monitor diagnoses (at least one).  ``limits`` bound the values the twin
 accepts from the rig (a value outside is counted and rejected, never
 followed); ``stale_after_s`` is how long a signal may be silent before it
 is reported STALE.
+
+The rig's description (gearbox, speed, channels, recording)
+-----------------------------------------------------------
+Everything downstream (mesh orders, sideband families, report figures, MCSA
+lines) follows these optional sections; without them the rig is the twin's
+own (one stage, pinion 55 / gear 75 teeth, 3 pole pairs, channel
+``bearing1_y_acc`` in m/s^2)::
+
+    gearbox:
+      reference_shaft: input             # the shaft whose angle the analysis tracks
+      shafts: [input, intermediate, output]
+      stages:                            # teeth: an integer, or null when unknown
+        - {name: s1, driver: input, driven: intermediate, driver_teeth: 32, driven_teeth: null}
+        - {name: s2, driver: intermediate, driven: output, driver_teeth: null, driven_teeth: null}
+      bearings:                          # optional, where known
+        - {name: b1, shaft: input, rollers: 8, roller_diameter_mm: 7.9,
+           pitch_diameter_mm: 34.5, contact_angle_deg: 0}
+    speed:                               # where the reference shaft's speed comes from
+      source: vibration                  # encoder | tacho | nominal | vibration | none
+      shaft: input                       # the shaft the signal belongs to
+      track_stage: s1                    # vibration: the stage whose mesh line is tracked
+      nominal_hz: 30                     # nominal: the constant [Hz]; else informational
+      pulses_per_rev: 1                  # tacho
+    vibration_channels:                  # unit: a known unit, or "unknown" (never left out)
+      - {name: a1, column: a1, position: "housing, direction 1", unit: unknown}
+      - {name: acc_y, column: 2, position: bearing 1 y, unit: g, sensitivity: 1.0}
+    current_channels:
+      - {name: i_a, column: ia, unit: A}
+    motor: {pole_pairs: 3}
+    recording:                           # how `mgs bag import` reads a DAQ file
+      sample_rate: 5000                  # [Hz], or null; the file's own rate wins (WAV)
+      sample_rate_source: "quoted by third parties, unconfirmed"
+      load_unit: "%"                     # the unit of `--load` (the operating point)
+      frame_samples: 1000                # samples per VibrationFrame message
+
+``column`` names a CSV header (or a 0-based index; a .mat variable; a WAV
+channel index); ``sensitivity`` multiplies the raw value into ``unit``.  A
+config with a ``recording`` section needs no live ``signals``.  A stage whose
+teeth are unknown has no mesh order, and a shaft behind it no order: their
+indicators are not computed (and the report says so), nothing is guessed.
 """
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Dict, Mapping, Optional, Tuple
+from typing import Any, Dict, List, Mapping, Optional, Tuple
 
 import yaml
 
@@ -74,7 +114,10 @@ SIGNALS: Dict[str, Tuple[str, Tuple[str, ...], bool]] = {
 
 _SIGNAL_KEYS = {"topic", "type", "unit", "angle_unit", "pinion_joint", "gear_joint", "axis", "channel",
                 "sample_rate", "frame_samples"}
-_TOP_KEYS = {"name", "description", "signals", "limits", "stale_after_s", "namespace"}
+_TOP_KEYS = {"name", "description", "signals", "limits", "stale_after_s", "namespace", "gearbox", "speed",
+             "vibration_channels", "current_channels", "motor", "recording"}
+SPEED_SOURCES = ("encoder", "tacho", "nominal", "vibration", "none")
+UNKNOWN_UNIT = "unknown"
 _LIMIT_KEYS = {"max_speed_rpm", "max_torque_nm", "max_acceleration", "max_current"}
 
 
@@ -124,9 +167,177 @@ class RigConfig:
     description: str = ""
     source: str = "<string>"
     text: str = ""
+    gearbox: "GearboxDescription" = None           # type: ignore[assignment]
+    speed: "SpeedSource" = None                    # type: ignore[assignment]
+    vibration_channels: Tuple["Channel", ...] = ()
+    current_channels: Tuple["Channel", ...] = ()
+    pole_pairs: int = 3
+    recording: Optional["RecordingFormat"] = None
+
+    def __post_init__(self) -> None:
+        if self.gearbox is None:
+            object.__setattr__(self, "gearbox", TWIN_GEARBOX)
+        if self.speed is None:
+            object.__setattr__(self, "speed", SpeedSource("encoder", self.gearbox.reference_shaft))
+        if not self.vibration_channels:
+            object.__setattr__(self, "vibration_channels", TWIN_CHANNELS)
 
     def get(self, signal: str) -> Optional[SignalConfig]:
         return self.signals.get(signal)
+
+    def channel(self, name: str) -> "Channel":
+        """The vibration channel ``name`` (RigConfigError naming the configured ones)."""
+        for c in self.vibration_channels:
+            if c.name == name:
+                return c
+        raise RigConfigError(f"{self.source}: no vibration channel {name!r}; the rig configures "
+                             f"{[c.name for c in self.vibration_channels]}")
+
+    def geometry(self) -> Dict[str, Any]:
+        """What a healthy reference is tied to: the gearbox, the speed source and the
+        channels (name, unit, position) — a reference learned with other geometry
+        is refused (:mod:`mgs_twin.rig.reference`)."""
+        g = self.gearbox
+        return {"rig": self.name,
+                "reference_shaft": g.reference_shaft, "shafts": list(g.shafts),
+                "stages": [[st.name, st.driver, st.driven, st.driver_teeth, st.driven_teeth] for st in g.stages],
+                "channels": [[c.name, c.unit, c.position] for c in self.vibration_channels],
+                "pole_pairs": self.pole_pairs}
+
+    def monitor_params(self, **overrides):
+        """:class:`mgs_monitor.monitor.MonitorParams` of this rig: the first stage on the
+        reference shaft gives z_pinion / z_gear, the pole pairs, the first vibration
+        channel and its unit, the mesh and shaft orders (``meshes``, ``shafts``)."""
+        from mgs_monitor.monitor import MonitorParams
+        g = self.gearbox
+        st = g.stages[0]
+        if st.driver_teeth is None or st.driven_teeth is None:
+            raise RigConfigError(f"{self.source}: gearbox.stages[0] ({st.name}): the streaming monitor needs "
+                                 f"both tooth counts of the first stage, got {st.driver_teeth} / "
+                                 f"{st.driven_teeth} (the rig-bag path, mgs diagnose --rig, does not)")
+        ch = self.vibration_channels[0]
+        kw = dict(z_pinion=st.driver_teeth, z_gear=st.driven_teeth, pole_pairs=self.pole_pairs,
+                  vibration_channel=ch.name, vibration_unit=ch.unit,
+                  meshes=tuple(g.mesh_orders().items()), shafts=tuple(g.shaft_orders().items()))
+        kw.update(overrides)
+        return MonitorParams(**kw)
+
+
+@dataclass(frozen=True)
+class Stage:
+    """One gear stage: the driving and the driven shaft and their teeth (None: unknown)."""
+
+    name: str
+    driver: str
+    driven: str
+    driver_teeth: Optional[int]
+    driven_teeth: Optional[int]
+
+
+@dataclass(frozen=True)
+class Bearing:
+    """A rolling bearing where known (for its defect orders; Randall 2011, §5.5)."""
+
+    name: str
+    shaft: str
+    rollers: int
+    roller_diameter_mm: float
+    pitch_diameter_mm: float
+    contact_angle_deg: float = 0.0
+
+    def orders(self) -> Dict[str, float]:
+        """Defect orders per revolution of its shaft (outer race fixed) [1]:
+        BPFO = N/2 (1 − d/D cos α), BPFI = N/2 (1 + d/D cos α),
+        FTF = ½ (1 − d/D cos α), BSF = D/(2d) (1 − (d/D cos α)²)."""
+        r = self.roller_diameter_mm / self.pitch_diameter_mm * math.cos(math.radians(self.contact_angle_deg))
+        n = self.rollers
+        return {"bpfo": n / 2 * (1 - r), "bpfi": n / 2 * (1 + r), "ftf": 0.5 * (1 - r),
+                "bsf": self.pitch_diameter_mm / (2 * self.roller_diameter_mm) * (1 - r * r)}
+
+
+@dataclass(frozen=True)
+class GearboxDescription:
+    """Shafts and stages; orders are per revolution of ``reference_shaft``."""
+
+    reference_shaft: str
+    shafts: Tuple[str, ...]
+    stages: Tuple[Stage, ...]
+    bearings: Tuple[Bearing, ...] = ()
+
+    def shaft_orders(self) -> Dict[str, float]:
+        """Shaft -> its rate in reference-shaft orders [1], for the shafts whose chain of
+        tooth counts from the reference shaft is known (the others are left out)."""
+        out = {self.reference_shaft: 1.0}
+        changed = True
+        while changed:
+            changed = False
+            for st in self.stages:
+                if st.driver_teeth is None or st.driven_teeth is None:
+                    continue
+                ratio = st.driver_teeth / st.driven_teeth          # driven rate / driver rate
+                if st.driver in out and st.driven not in out:
+                    out[st.driven] = out[st.driver] * ratio
+                    changed = True
+                elif st.driven in out and st.driver not in out:
+                    out[st.driver] = out[st.driven] / ratio
+                    changed = True
+        return {s: out[s] for s in self.shafts if s in out}
+
+    def mesh_orders(self) -> Dict[str, float]:
+        """Stage -> its mesh frequency in reference-shaft orders (teeth × that shaft's
+        order), for the stages where one side's teeth and shaft order are known."""
+        so = self.shaft_orders()
+        out = {}
+        for st in self.stages:
+            if st.driver_teeth is not None and st.driver in so:
+                out[st.name] = st.driver_teeth * so[st.driver]
+            elif st.driven_teeth is not None and st.driven in so:
+                out[st.name] = st.driven_teeth * so[st.driven]
+        return out
+
+    def unknown(self) -> List[str]:
+        """What the description leaves unknown, in words (for the report)."""
+        so, mo = self.shaft_orders(), self.mesh_orders()
+        out = [f"shaft {s}: order unknown (tooth counts)" for s in self.shafts if s not in so]
+        out += [f"stage {st.name}: mesh order unknown" for st in self.stages if st.name not in mo]
+        return out
+
+
+@dataclass(frozen=True)
+class SpeedSource:
+    """Where the reference shaft's speed comes from (module docstring, ``speed``)."""
+
+    source: str
+    shaft: str
+    track_stage: str = ""
+    nominal_hz: Optional[float] = None
+    pulses_per_rev: int = 1
+
+
+@dataclass(frozen=True)
+class Channel:
+    """A measured channel: its name, where it is read from, where it sits, its unit."""
+
+    name: str
+    column: Any
+    position: str
+    unit: str                 # a unit of UNITS, or "unknown"
+    sensitivity: float = 1.0  # raw value * sensitivity = value [unit]
+
+
+@dataclass(frozen=True)
+class RecordingFormat:
+    """How a DAQ file of this rig is read (``mgs bag import``)."""
+
+    sample_rate: Optional[float]
+    sample_rate_source: str = ""
+    load_unit: str = ""
+    frame_samples: int = 1000
+
+
+TWIN_GEARBOX = GearboxDescription("pinion", ("pinion", "gear"),
+                                  (Stage("s1", "pinion", "gear", 55, 75),))
+TWIN_CHANNELS = (Channel("bearing1_y_acc", "bearing1_y_acc", "bearing 1 housing, y", "m/s^2"),)
 
 
 def rigs_dir() -> Path:
@@ -213,14 +424,32 @@ def parse_rig_config(text: str, source: str = "<string>") -> RigConfig:
     if not isinstance(name, str) or not name:
         raise RigConfigError(f"{source}: 'name' is required (a non-empty string)")
     sigs = raw.get("signals")
-    if not isinstance(sigs, dict) or not sigs:
-        raise RigConfigError(f"{source}: 'signals' is required (a mapping signal -> topic, type, unit)")
-    signals = {k: _signal(source, k, v) for k, v in sigs.items()}
-    missing = [s for s, (_, _, req) in SIGNALS.items() if req and s not in signals]
-    if missing:
-        raise RigConfigError(f"{source}: signals {missing} are required (the operating point the twin follows)")
-    if "vibration" not in signals and "currents" not in signals:
-        raise RigConfigError(f"{source}: give 'vibration' or 'currents' (or both): nothing to diagnose otherwise")
+    recording = _recording(source, raw["recording"]) if "recording" in raw else None
+    if recording is not None and sigs is None:
+        signals: Dict[str, SignalConfig] = {}
+    else:
+        if not isinstance(sigs, dict) or not sigs:
+            raise RigConfigError(f"{source}: 'signals' is required (a mapping signal -> topic, type, unit; "
+                                 f"a rig known only from its recordings gives 'recording' instead)")
+        signals = {k: _signal(source, k, v) for k, v in sigs.items()}
+        missing = [s for s, (_, _, req) in SIGNALS.items() if req and s not in signals]
+        if missing:
+            raise RigConfigError(f"{source}: signals {missing} are required (the operating point the twin follows)")
+        if "vibration" not in signals and "currents" not in signals:
+            raise RigConfigError(f"{source}: give 'vibration' or 'currents' (or both): nothing to diagnose otherwise")
+    gearbox = _gearbox(source, raw["gearbox"]) if "gearbox" in raw else TWIN_GEARBOX
+    speed = _speed(source, raw.get("speed"), gearbox) if "speed" in raw else SpeedSource(
+        "encoder", gearbox.reference_shaft)
+    vib_ch = _channels(source, "vibration_channels", raw["vibration_channels"], "acceleration") \
+        if "vibration_channels" in raw else ()
+    cur_ch = _channels(source, "current_channels", raw["current_channels"], "current") \
+        if "current_channels" in raw else ()
+    pole_pairs = 3
+    if "motor" in raw:
+        m = raw["motor"]
+        if not isinstance(m, dict) or set(m) - {"pole_pairs"}:
+            raise RigConfigError(f"{source}: motor: a mapping with 'pole_pairs', got {m!r}")
+        pole_pairs = _int(source, "motor", "pole_pairs", m.get("pole_pairs", 3))
     topics = [s.topic for s in signals.values()]
     dup = sorted({t for t in topics if topics.count(t) > 1})
     if dup:
@@ -241,7 +470,148 @@ def parse_rig_config(text: str, source: str = "<string>") -> RigConfig:
     if not isinstance(desc, str):
         raise RigConfigError(f"{source}: 'description' must be a string")
     return RigConfig(name=name, signals=signals, limits=limits, stale_after_s=stale, description=desc,
-                     source=source, text=text)
+                     source=source, text=text, gearbox=gearbox, speed=speed, vibration_channels=vib_ch,
+                     current_channels=cur_ch, pole_pairs=pole_pairs, recording=recording)
+
+
+def _int(source, where, key, v, lo=1) -> int:
+    if isinstance(v, bool) or not isinstance(v, int) or v < lo:
+        raise _err(source, where, f"'{key}' must be an integer >= {lo}, got {v!r}")
+    return v
+
+
+def _name(source, where, key, v) -> str:
+    if not isinstance(v, str) or not v.strip():
+        raise _err(source, where, f"'{key}' is required (a non-empty string), got {v!r}")
+    return v.strip()
+
+
+def _gearbox(source: str, raw: Any) -> GearboxDescription:
+    where = "gearbox"
+    if not isinstance(raw, dict) or set(raw) - {"reference_shaft", "shafts", "stages", "bearings"}:
+        raise _err(source, where, "a mapping with reference_shaft, shafts, stages (and bearings), "
+                                  f"got {raw!r}")
+    shafts = raw.get("shafts")
+    if not isinstance(shafts, list) or not shafts or not all(isinstance(x, str) and x for x in shafts) \
+            or len(set(shafts)) != len(shafts):
+        raise _err(source, where, f"'shafts' must be a list of distinct shaft names, got {shafts!r}")
+    ref = _name(source, where, "reference_shaft", raw.get("reference_shaft", shafts[0]))
+    if ref not in shafts:
+        raise _err(source, where, f"reference_shaft {ref!r} is not one of the shafts {shafts}")
+    stages_raw = raw.get("stages")
+    if not isinstance(stages_raw, list) or not stages_raw:
+        raise _err(source, where, f"'stages' must be a non-empty list, got {stages_raw!r}")
+    keys = {"name", "driver", "driven", "driver_teeth", "driven_teeth"}
+    stages = []
+    for i, st in enumerate(stages_raw):
+        w = f"gearbox.stages[{i}]"
+        if not isinstance(st, dict) or set(st) - keys:
+            raise _err(source, w, f"a mapping with keys {sorted(keys)}, got {st!r}")
+        nm = _name(source, w, "name", st.get("name", f"s{i + 1}"))
+        drv, dvn = _name(source, w, "driver", st.get("driver")), _name(source, w, "driven", st.get("driven"))
+        for sh in (drv, dvn):
+            if sh not in shafts:
+                raise _err(source, w, f"shaft {sh!r} is not one of the shafts {shafts}")
+        teeth = []
+        for key in ("driver_teeth", "driven_teeth"):
+            v = st.get(key)
+            if v is None:
+                if key not in st:
+                    raise _err(source, w, f"'{key}' is required: the number of teeth, or null when unknown")
+                teeth.append(None)
+            else:
+                teeth.append(_int(source, w, key, v))
+        stages.append(Stage(nm, drv, dvn, teeth[0], teeth[1]))
+    names = [st.name for st in stages]
+    if len(set(names)) != len(names):
+        raise _err(source, where, f"stage names must be distinct, got {names}")
+    bearings = []
+    for i, b in enumerate(raw.get("bearings") or ()):
+        w = f"gearbox.bearings[{i}]"
+        bkeys = {"name", "shaft", "rollers", "roller_diameter_mm", "pitch_diameter_mm", "contact_angle_deg"}
+        if not isinstance(b, dict) or set(b) - bkeys:
+            raise _err(source, w, f"a mapping with keys {sorted(bkeys)}, got {b!r}")
+        sh = _name(source, w, "shaft", b.get("shaft"))
+        if sh not in shafts:
+            raise _err(source, w, f"shaft {sh!r} is not one of the shafts {shafts}")
+        bearings.append(Bearing(_name(source, w, "name", b.get("name", f"b{i + 1}")), sh,
+                                _int(source, w, "rollers", b.get("rollers")),
+                                _number(source, w, "roller_diameter_mm", b.get("roller_diameter_mm")),
+                                _number(source, w, "pitch_diameter_mm", b.get("pitch_diameter_mm")),
+                                _number(source, w, "contact_angle_deg", b.get("contact_angle_deg", 0.0), 0.0,
+                                        lo_open=False)))
+    return GearboxDescription(ref, tuple(shafts), tuple(stages), tuple(bearings))
+
+
+def _speed(source: str, raw: Any, gearbox: GearboxDescription) -> SpeedSource:
+    where = "speed"
+    keys = {"source", "shaft", "track_stage", "nominal_hz", "pulses_per_rev"}
+    if not isinstance(raw, dict) or set(raw) - keys:
+        raise _err(source, where, f"a mapping with keys {sorted(keys)}, got {raw!r}")
+    src = raw.get("source")
+    if src not in SPEED_SOURCES:
+        raise _err(source, where, f"'source' must be one of {list(SPEED_SOURCES)}, got {src!r}")
+    shaft = _name(source, where, "shaft", raw.get("shaft", gearbox.reference_shaft))
+    if shaft != gearbox.reference_shaft:
+        raise _err(source, where, f"shaft {shaft!r}: the speed signal must belong to the reference shaft "
+                                  f"{gearbox.reference_shaft!r} (set gearbox.reference_shaft)")
+    track = ""
+    if src == "vibration":
+        mo = gearbox.mesh_orders()
+        track = raw.get("track_stage", next(iter(mo), ""))
+        if track not in mo:
+            raise _err(source, where, f"track_stage {track!r}: speed from the vibration tracks a mesh line "
+                                      f"of known order; stages with a known mesh order: {sorted(mo)}")
+    nominal = None
+    if raw.get("nominal_hz") is not None:
+        nominal = _number(source, where, "nominal_hz", raw["nominal_hz"])
+    if src == "nominal" and nominal is None:
+        raise _err(source, where, "'nominal_hz' [Hz] is required with source: nominal")
+    ppr = _int(source, where, "pulses_per_rev", raw.get("pulses_per_rev", 1))
+    return SpeedSource(src, shaft, track, nominal, ppr)
+
+
+def _channels(source: str, key: str, raw: Any, quantity: str) -> Tuple[Channel, ...]:
+    if not isinstance(raw, list) or not raw:
+        raise _err(source, key, f"a non-empty list of channels (name, column, position, unit), got {raw!r}")
+    out = []
+    ckeys = {"name", "column", "position", "unit", "sensitivity"}
+    for i, c in enumerate(raw):
+        w = f"{key}[{i}]"
+        if not isinstance(c, dict) or set(c) - ckeys:
+            raise _err(source, w, f"a mapping with keys {sorted(ckeys)}, got {c!r}")
+        nm = _name(source, w, "name", c.get("name"))
+        if "unit" not in c or c["unit"] is None:
+            raise _err(source, w, f"channel {nm!r}: 'unit' is required — one of {list(UNITS[quantity])}, "
+                                  f"or '{UNKNOWN_UNIT}' when the recording does not say (the analysis "
+                                  f"is then unit-free)")
+        unit = str(c["unit"]).strip()
+        if unit != UNKNOWN_UNIT and unit not in UNITS[quantity]:
+            raise _err(source, w, f"channel {nm!r}: unit {unit!r} is not a {quantity} unit; known: "
+                                  f"{list(UNITS[quantity])} or '{UNKNOWN_UNIT}'")
+        col = c.get("column", nm)
+        if isinstance(col, bool) or not isinstance(col, (str, int)) or (isinstance(col, int) and col < 0):
+            raise _err(source, w, f"channel {nm!r}: 'column' is a column name or a 0-based index, got {col!r}")
+        pos = c.get("position", "")
+        if not isinstance(pos, str):
+            raise _err(source, w, f"channel {nm!r}: 'position' must be a string, got {pos!r}")
+        sens = _number(source, w, "sensitivity", c.get("sensitivity", 1.0))
+        out.append(Channel(nm, col, pos, unit, sens))
+    names = [c.name for c in out]
+    if len(set(names)) != len(names):
+        raise _err(source, key, f"channel names must be distinct, got {names}")
+    return tuple(out)
+
+
+def _recording(source: str, raw: Any) -> RecordingFormat:
+    where = "recording"
+    keys = {"sample_rate", "sample_rate_source", "load_unit", "frame_samples"}
+    if not isinstance(raw, dict) or set(raw) - keys:
+        raise _err(source, where, f"a mapping with keys {sorted(keys)}, got {raw!r}")
+    fs = raw.get("sample_rate")
+    fs = None if fs is None else _number(source, where, "sample_rate", fs)
+    return RecordingFormat(fs, str(raw.get("sample_rate_source", "")), str(raw.get("load_unit", "")),
+                           _int(source, where, "frame_samples", raw.get("frame_samples", 1000), 16))
 
 
 def load_rig_config(path_or_name: Optional[str | Path] = None) -> RigConfig:

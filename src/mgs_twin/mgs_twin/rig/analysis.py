@@ -1,0 +1,147 @@
+"""Windows of whole reference-shaft revolutions of a rig recording -> indicators.
+
+1. The reference shaft's angle at every sample (:mod:`mgs_monitor.speed`),
+   from the source the rig's description names (``speed.source``):
+   ``vibration`` (track the mesh of ``speed.track_stage`` in the analysed
+   channel), ``nominal`` (θ = 2π f_nominal t).  A stamped encoder or tacho
+   pulses are not part of an imported bag; ``none`` cannot be analysed.
+2. Windows of ``revolutions`` whole revolutions cut at multiples of 2π
+   (inside the track's valid part, and inside ``[t_from, t_to]``).
+3. Each window resampled to ``n_per_rev`` points per revolution (computed
+   order tracking, signals.resample_to_angle) and analysed with the same
+   indicator functions as the twin's monitor (indicators.py): levels
+   (``vib.rms``, ``vib.peak``, ``vib.crest``, ``vib.kurtosis``,
+   ``vib.mesh{h}_energy`` of the first tracked stage), the TSA statistics
+   (``vib.fm0``, ``vib.fm4``, ``vib.m6a``, ``vib.m8a``) and the fault evidence
+   per stage and shaft (indicators.fault_evidence: ``vib.sbfam_*``,
+   ``vib.env_*``, ``vib.nb4_*``, ``vib.er``, ``vib.res_*``).
+
+The operating point of a window: the shaft speed [rad/s] at the recording's
+sample rate (a wrong nominal rate scales it, never the angle-domain
+indicators) and the recording's nominal load.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Dict, List, Optional, Tuple
+
+import numpy as np
+
+from mgs_monitor import indicators as ind
+from mgs_monitor.signals import difference_signal, resample_to_angle, tsa
+from mgs_monitor.speed import AngleTrack, SpeedEstimateError, angle_from_nominal, angle_from_vibration
+
+from ..rig_config import RigConfig
+from .recording import RecordingError, RigRecording
+
+__all__ = ["AnalysisParams", "RigWindow", "angle_track", "analyse"]
+
+TWO_PI = 2.0 * math.pi
+
+
+@dataclass(frozen=True)
+class AnalysisParams:
+    """Window and indicator settings of the rig path (defaults as the twin's monitor)."""
+
+    revolutions: int = 4          # [rev] per window (monitor.MonitorParams.revolutions_per_window)
+    sidebands: int = 3            # S: sideband orders per side (Hanna 2011 use 6)
+    harmonics: int = 3            # H: mesh harmonics analysed
+    min_samples_per_rev: int = 512  # angle-domain points per revolution (a power of two >= this)
+    residual_shaft_orders: int = 2  # Zakrajsek 1993
+
+
+@dataclass(frozen=True)
+class RigWindow:
+    t_start_s: float
+    t_end_s: float
+    speed: float          # [rad/s] at the recording's sample rate
+    load: Optional[float]
+    indicators: Dict[str, float]
+    units: Dict[str, str]
+
+
+def angle_track(rig: RigConfig, x: np.ndarray, fs: float) -> AngleTrack:
+    """The reference shaft's angle for record x (module docstring, 1)."""
+    sp = rig.speed
+    if sp.source == "vibration":
+        order = rig.gearbox.mesh_orders()[sp.track_stage]
+        if abs(order - round(order)) > 1e-9:
+            raise RecordingError(f"{rig.source}: speed.track_stage {sp.track_stage!r} has a mesh order {order:g} "
+                                 f"that is not a whole number of reference-shaft orders")
+        return angle_from_vibration(x, int(round(order)))
+    if sp.source == "nominal":
+        return angle_from_nominal(TWO_PI * sp.nominal_hz, fs, x.size)
+    raise RecordingError(f"{rig.source}: speed.source {sp.source!r}: an imported recording has no encoder or "
+                         f"tacho topic; use 'vibration' (track a mesh of known order) or 'nominal'")
+
+
+def analyse(rec: RigRecording, rig: RigConfig, channel: Optional[str] = None,
+            params: AnalysisParams = AnalysisParams(), t_from: Optional[float] = None,
+            t_to: Optional[float] = None) -> Tuple[List[RigWindow], AngleTrack, List[str]]:
+    """Indicators of every whole-revolution window of ``channel`` (default: the
+    config's first vibration channel) within [t_from, t_to] [s after the first
+    sample].  Returns (windows, the angle track, notes in words)."""
+    ch = channel or rig.vibration_channels[0].name
+    rig.channel(ch)                               # named in the config (else a clear error)
+    x = rec.channel(ch)
+    unit = rec.units[rec.channels.index(ch)]
+    try:
+        track = angle_track(rig, x, rec.fs)
+    except SpeedEstimateError as exc:
+        raise RecordingError(f"{rec.bag}: channel {ch}: {exc}") from None
+    notes = [track.note] + rig.gearbox.unknown()
+    meshes = list(rig.gearbox.mesh_orders().items())
+    shafts = list(rig.gearbox.shaft_orders().items())
+    p = params
+    th = track.theta
+    n = x.size
+    lo = 0 if t_from is None else max(0, int(math.ceil(t_from * rec.fs)))
+    hi = n if t_to is None else min(n, int(math.floor(t_to * rec.fs)))
+    ok = np.flatnonzero(track.valid[lo:hi]) + lo
+    if ok.size < 2:
+        raise RecordingError(f"{rec.bag}: no samples to analyse in [{t_from}, {t_to}] s "
+                             f"(the recording is {rec.duration_s:.4g} s)")
+    margin = 4
+    b0 = TWO_PI * math.ceil(th[ok[0] + margin] / TWO_PI)
+    b_last = th[ok[-1] - margin]
+    n_rev = 1 << max(0, math.ceil(math.log2(max(p.min_samples_per_rev, track.samples_per_rev))))
+    z_first = meshes[0][1] if meshes else None
+    out: List[RigWindow] = []
+    k_all = np.arange(n)
+    b = b0
+    span = TWO_PI * p.revolutions
+    while b + span <= b_last:
+        i0 = int(np.searchsorted(th, b)) - margin
+        i1 = int(np.searchsorted(th, b + span)) + margin
+        xa = resample_to_angle(th[i0:i1], x[i0:i1], b, p.revolutions, n_rev)
+        raw = x[i0 + margin:i1 - margin]
+        vals: Dict[str, float] = {}
+        units: Dict[str, str] = {}
+        vals["vib.rms"], units["vib.rms"] = ind.rms(raw - raw.mean()), unit
+        vals["vib.peak"], units["vib.peak"] = ind.peak(raw - raw.mean()), unit
+        vals["vib.crest"], units["vib.crest"] = ind.crest_factor(raw - raw.mean()), "1"
+        vals["vib.kurtosis"], units["vib.kurtosis"] = ind.kurtosis(raw), "1"
+        R = p.revolutions
+        if z_first is not None and abs(z_first - round(z_first)) < 1e-9:
+            zi = int(round(z_first))
+            avg = tsa(xa, R)
+            d = difference_signal(avg, zi, p.harmonics, p.residual_shaft_orders, 1)
+            for name, v in (("fm0", ind.fm0(avg, zi, p.harmonics)), ("fm4", ind.fm4(d)),
+                            ("m6a", ind.m6a(d)), ("m8a", ind.m8a(d))):
+                vals["vib." + name], units["vib." + name] = v, "1"
+            spec = np.fft.rfft(xa)
+            ms = float(np.mean((xa - xa.mean()) ** 2))
+            for h in range(1, p.harmonics + 1):
+                e = ind.order_energy(spec, xa.size, R, h * zi)
+                vals[f"vib.mesh{h}_energy"] = 10 * math.log10(max(e / ms, 1e-30))
+                units[f"vib.mesh{h}_energy"] = "dB re mean square"
+        for name, (v, u) in ind.fault_evidence(xa, R, meshes, shafts, p.sidebands, p.harmonics,
+                                               p.residual_shaft_orders).items():
+            vals[name], units[name] = v, u
+        vals = {k: v for k, v in vals.items() if math.isfinite(v)}
+        t_s = float(np.interp(b, th, k_all)) / rec.fs
+        t_e = float(np.interp(b + span, th, k_all)) / rec.fs
+        out.append(RigWindow(t_s, t_e, span / (t_e - t_s), rec.load, vals, units))
+        b += span
+    return out, track, notes

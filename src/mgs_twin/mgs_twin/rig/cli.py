@@ -1,0 +1,104 @@
+"""The rig verbs of ``mgs`` (thin over importer / reference; added to cli.py's parser).
+
+    mgs bag import FILE... --rig CONFIG -o BAG [--sample-rate HZ] [--load L]
+    mgs baseline learn BAG... --rig CONFIG -o FILE [--channel NAME] [--from S] [--to S]
+    mgs diagnose BAG --rig CONFIG --baseline FILE [--channel NAME] [--from S] [--to S]
+
+Exit codes as cli.py: 0 success, 2 bad input (named).
+"""
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+from typing import List, Optional
+
+
+def add_import_parser(bag_sub) -> None:
+    bi = bag_sub.add_parser("import", help="DAQ files (CSV, gzip'd CSV, WAV, .mat) -> a bag of the rig's topics")
+    bi.add_argument("files", nargs="+", type=Path, metavar="FILE")
+    bi.add_argument("--rig", required=True, metavar="CONFIG", help="rig description (YAML or shipped name)")
+    bi.add_argument("-o", "--out", required=True, type=Path, metavar="BAG", help="new bag folder")
+    bi.add_argument("--sample-rate", type=float, metavar="HZ", help="sample rate [Hz] (else the file's or the config's)")
+    bi.add_argument("--load", type=float, metavar="L", help="nominal load, in the config's recording.load_unit")
+
+
+def add_baseline_parser(sub) -> None:
+    b = sub.add_parser("baseline", help="healthy references from a rig's own recordings")
+    bs = b.add_subparsers(dest="baseline_verb", required=True)
+    bl = bs.add_parser("learn", help="learn a healthy reference from healthy rig bags")
+    bl.add_argument("bags", nargs="+", type=Path, metavar="BAG")
+    bl.add_argument("--rig", required=True, metavar="CONFIG")
+    bl.add_argument("-o", "--out", required=True, type=Path, metavar="FILE")
+    bl.add_argument("--channel", metavar="NAME", help="vibration channel (default: the config's first)")
+    bl.add_argument("--from", dest="t_from", type=float, metavar="S", help="use windows from S s on")
+    bl.add_argument("--to", dest="t_to", type=float, metavar="S", help="use windows up to S s")
+
+
+def add_diagnose_options(d) -> None:
+    d.add_argument("--rig", metavar="CONFIG", help="a rig bag: the rig's description")
+    d.add_argument("--baseline", type=Path, metavar="FILE", help="a rig bag: its healthy reference")
+    d.add_argument("--channel", metavar="NAME", help="a rig bag: the vibration channel")
+    d.add_argument("--from", dest="t_from", type=float, metavar="S", help="from S s after the first sample")
+    d.add_argument("--to", dest="t_to", type=float, metavar="S", help="up to S s after the first sample")
+
+
+def _errors():
+    from ..bag import BagError
+    from ..rig_config import RigConfigError
+    from .importer import ImportError_
+    from .recording import RecordingError
+    from .reference import ReferenceError
+    from mgs_monitor.speed import SpeedEstimateError
+    return (BagError, RigConfigError, ImportError_, RecordingError, ReferenceError, SpeedEstimateError,
+            FileNotFoundError, ValueError)
+
+
+def learn(bags: List[Path], rig_name: str, out: Path, channel: Optional[str] = None,
+          t_from: Optional[float] = None, t_to: Optional[float] = None, log=print):
+    """``mgs baseline learn`` as a function: analyse each bag, learn, save; returns the reference."""
+    from ..rig_config import load_rig_config
+    from .analysis import AnalysisParams, analyse
+    from .recording import read_rig_bag
+    from .reference import learn_reference
+    rig = load_rig_config(rig_name)
+    ch = channel or rig.vibration_channels[0].name
+    runs, unit = [], None
+    for b in bags:
+        rec = read_rig_bag(b)
+        if unit is not None and rec.load_unit != unit:
+            raise ValueError(f"{rec.bag}: load unit {rec.load_unit!r}, the other bags' is {unit!r}")
+        unit = rec.load_unit
+        ws, track, _ = analyse(rec, rig, ch, AnalysisParams(), t_from, t_to)
+        log(f"  {rec.bag}: {len(ws)} windows, load {rec.load} {rec.load_unit}, {track.samples_per_rev:.2f} samples/rev")
+        runs.append((rec.bag, ws))
+    ref = learn_reference(runs, rig, ch, AnalysisParams(), load_unit=unit or "")
+    ref.save(out)
+    log(f"reference of rig {rig.name!r} channel {ch} ({len(ref.points)} operating point(s), "
+        f"{sum(p['n_windows'] for p in ref.points)} windows) written to {out}")
+    return ref
+
+
+def main_rig(a) -> int:
+    """Run a rig verb; returns the exit code (bad input: a message on stderr, 2)."""
+    try:
+        if a.verb == "bag" and a.bag_verb == "import":
+            from ..rig_config import load_rig_config
+            from .importer import import_files
+            import_files(a.files, load_rig_config(a.rig), a.out, sample_rate=a.sample_rate, load=a.load)
+            return 0
+        if a.verb == "baseline":
+            learn(a.bags, a.rig, a.out, a.channel, a.t_from, a.t_to)
+            return 0
+        if a.verb == "diagnose":
+            if a.rig is None or a.baseline is None:
+                raise ValueError(f"{a.bag}: a rig bag is diagnosed against its own healthy reference: give "
+                                 f"--rig CONFIG and --baseline FILE (mgs baseline learn makes one)")
+            from ..rig_config import load_rig_config
+            from .reference import diagnose_rig_bag
+            diagnose_rig_bag(a.bag, load_rig_config(a.rig), a.baseline, channel=a.channel, t_from=a.t_from,
+                             t_to=a.t_to, out_dir=a.out, figures=not a.no_figures)
+            return 0
+    except _errors() as exc:
+        print(f"mgs {a.verb}: {exc}", file=sys.stderr)
+        return 2
+    return 1
