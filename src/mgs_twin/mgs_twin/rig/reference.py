@@ -48,7 +48,7 @@ from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple
 
 import numpy as np
 
-from mgs_monitor.diagnosis import ERROR, OK, UNKNOWN, WARN, diagnose, family_limit
+from mgs_monitor.diagnosis import ERROR, OK, UNKNOWN, WARN
 from mgs_monitor.indicators import FAULT_PREFIXES
 
 from ..rig_config import RigConfig
@@ -177,7 +177,8 @@ def learn_reference(runs: Sequence[Tuple[str, List[RigWindow]]], rig: RigConfig,
         for k in names:
             run_means, within, n = [], [], 0
             for _, ws in rs:
-                v = np.array([w.indicators[k] for w in ws if k in w.indicators])
+                v = np.array([scored_value(k, w.indicators[k]) for w in ws if k in w.indicators])
+                v = v[np.isfinite(v)]
                 if v.size >= 2:
                     run_means.append(float(v.mean()))
                     within.append((float(np.var(v, ddof=1)), v.size - 1))
@@ -258,42 +259,104 @@ class WindowVerdict:
     units: Dict[str, str]
 
 
+#: Positive moment ratios learned and scored as ln(x): a kurtosis or an RMS ratio of
+#: a few thousand samples has a long upper tail (the window with one large impact)
+#: that a normal score reads as an alarm; its logarithm is close to symmetric
+#: (measured on the SpectraQuest healthy windows, docs/design.md).
+LOG_PREFIXES = ("vib.nb4", "vib.er", "vib.res_")
+
+
+def scored_value(name: str, x: float) -> float:
+    """The value the reference holds for indicator ``name``: ln(x) for LOG_PREFIXES, else x."""
+    if name.startswith(LOG_PREFIXES):
+        return math.log(x) if x > 0 else float("-inf")
+    return x
+
+
+#: Fault-evidence families scored two-sided: a broken tooth moves energy among the
+#: modulation families (a family's share of the record's energy can fall as well as
+#: rise); the moment statistics (NB4, ER, residual) only grow with damage.
+TWO_SIDED_PREFIXES = ("vib.sbfam_", "vib.env_")
+
+
+def score_limit(z1: float, m_eff: int, n: int) -> float:
+    """The limit on the largest of m_eff one-sided scores of a reference learned from n
+    windows, at the false-alarm probability of one normal score at z1 (Šidák 1967),
+    as a Student-t prediction limit with n − 1 degrees of freedom (the reference's mean
+    and spread are themselves estimated; the scores use σ·sqrt(1 + 1/n): Hahn & Meeker,
+    *Statistical Intervals*, 1991, §4.7) [σ]."""
+    from scipy.special import ndtr
+    from scipy.stats import t as student_t
+    p1 = 1.0 - float(ndtr(z1))
+    p = 1.0 - (1.0 - p1) ** (1.0 / max(m_eff, 1))
+    return float(student_t.ppf(1.0 - p, max(n - 1, 1)))
+
+
 def diagnose_windows(windows: List[RigWindow], ref: RigReference, rig: RigConfig,
                      warn_sigma: float = 3.0, error_sigma: float = 6.0, floor_rel: float = 0.05,
                      floor_db: float = 0.5) -> List[WindowVerdict]:
-    """The gear-mesh verdict of each window (module docstring, "The decision")."""
+    """The gear-mesh verdict of each window (module docstring, "The decision").
+
+    Score z = (x − μ)/(σ_eff·sqrt(1 + 1/n)), σ_eff = max(σ, floor_rel·|μ|, σ_min)
+    (σ_min = floor_db for dB indicators, as diagnosis.py); |z| for the families
+    in TWO_SIDED_PREFIXES (counted twice in the Šidák correction), z for the others.
+    WARN / ERROR when the largest score passes :func:`score_limit` of warn_sigma /
+    error_sigma."""
     out = []
+    n_ref = min((p["n_windows"] for p in ref.points), default=2)
     for w in windows:
         r, note = ref.at(w.speed, w.load)
         if r is None:
             out.append(WindowVerdict(w.t_start_s, w.t_end_s, UNKNOWN, f"outside the reference: {note}",
                                      float("nan"), float("nan"), "", "", "", w.indicators, w.units))
             continue
-        fault = {k: v for k, v in w.indicators.items() if is_fault(k) and k in r}
-        level = {k: v for k, v in w.indicators.items() if not is_fault(k) and k in r}
-        d = diagnose(fault, w.units, r, note, warn_sigma, error_sigma, floor_rel, floor_db, {}, None, {})
-        lvl, reason = d.levels["gear mesh"], d.reasons["gear mesh"]
-        zs = []
-        for k, x in fault.items():
+        infl = math.sqrt(1.0 + 1.0 / n_ref)
+        scored, lz, m_eff = [], [], 0
+        for k, x in w.indicators.items():
+            if k not in r:
+                continue
             mu, sd = r[k]
+            x = scored_value(k, x)
             fl = floor_db if w.units.get(k, "").startswith("dB") else 0.0
-            s = max(sd, floor_rel * abs(mu), fl)
-            zs.append(((x - mu) / s if s > 0 else 0.0, k))
-        zs.sort(reverse=True)
-        score, top = zs[0] if zs else (float("nan"), "")
-        lz = []
-        for k, x in level.items():
-            mu, sd = r[k]
-            fl = floor_db if w.units.get(k, "").startswith("dB") else 0.0
-            s = max(sd, floor_rel * abs(mu), fl)
-            lz.append((abs(x - mu) / s if s > 0 else 0.0, k))
+            rel = 0.0 if k.startswith(LOG_PREFIXES) else floor_rel * abs(mu)
+            s_eff = max(sd, rel, fl) * infl
+            z = (x - mu) / s_eff if s_eff > 0 else 0.0
+            if is_fault(k):
+                two = k.startswith(TWO_SIDED_PREFIXES)
+                m_eff += 2 if two else 1
+                scored.append((abs(z) if two else z, z, k, x, mu, s_eff))
+            else:
+                lz.append((abs(z), k))
+        if not scored:
+            out.append(WindowVerdict(w.t_start_s, w.t_end_s, UNKNOWN, "no fault-evidence indicator in the "
+                                     "reference", float("nan"), float("nan"), "", "", "", w.indicators, w.units))
+            continue
+        scored.sort(key=lambda s: -s[0])
+        z_warn, z_err = score_limit(warn_sigma, m_eff, n_ref), score_limit(error_sigma, m_eff, n_ref)
+        worst = scored[0]
+        lvl = ERROR if worst[0] >= z_err else WARN if worst[0] >= z_warn else OK
+
+        def words(sc) -> str:
+            _, z, k, x, mu, s = sc
+            ln = "ln " if k.startswith(LOG_PREFIXES) else ""
+            return f"{ln}{k} = {x:.4g} {w.units.get(k, '')} vs reference {mu:.4g} ± {s:.4g} ({z:+.1f} σ)"
+
+        if lvl == OK:
+            reason = (f"all {len(scored)} fault-evidence indicators within the reference (limit {z_warn:.3g} σ: "
+                      f"{warn_sigma:g} σ family-wise, n = {n_ref} reference windows) ({note}); largest: "
+                      f"{words(worst)}")
+        else:
+            lim, nom = (z_err, error_sigma) if lvl == ERROR else (z_warn, warn_sigma)
+            bad = [sc for sc in scored if sc[0] >= z_warn][:3]
+            reason = (f"{'; '.join(words(sc) for sc in bad)} — beyond the {lvl} limit {lim:.3g} σ ({nom:g} σ "
+                      f"family-wise over {len(scored)} fault-evidence indicators, n = {n_ref}) ({note})")
         lz.sort(reverse=True)
         lnote = (f"levels (reported, never decide): largest {lz[0][1]} at {lz[0][0]:.1f} σ" if lz else "")
-        suspect = _suspect(top, rig) if lvl in (WARN, ERROR) else ""
+        suspect = _suspect(worst[2], rig) if lvl in (WARN, ERROR) else ""
         if suspect:
             reason += f"; suspect: {suspect}; severity not calibrated for this rig"
-        out.append(WindowVerdict(w.t_start_s, w.t_end_s, lvl, reason, score,
-                                 family_limit(warn_sigma, len(fault)), top, suspect, lnote, w.indicators, w.units))
+        out.append(WindowVerdict(w.t_start_s, w.t_end_s, lvl, reason, worst[0], z_warn, worst[2], suspect,
+                                 lnote, w.indicators, w.units))
     return out
 
 
@@ -323,7 +386,7 @@ def diagnose_rig_bag(bag_dir: Path, rig: RigConfig, reference: Path, *, channel:
                         "note": track.note},
               "notes": notes, "counts": counts, "deciding_indicators": tops,
               "windows": [{"t_start_s": v.t_start_s, "t_end_s": v.t_end_s, "level": v.level, "reason": v.reason,
-                           "score": v.score, "top": v.top, "suspect": v.suspect, "levels_note": v.levels_note,
+                           "score": v.score, "limit_warn": v.limit_warn, "top": v.top, "suspect": v.suspect, "levels_note": v.levels_note,
                            "indicators": v.indicators} for v in verdicts]}
     out = Path(out_dir) if out_dir is not None else Path(bag_dir)
     out.mkdir(parents=True, exist_ok=True)

@@ -1,0 +1,182 @@
+"""Diagnosis on a real rig's recordings: the SpectraQuest gearbox files (issue 12, must show).
+
+For each load L: import ``h30hz{L}`` and ``b30hz{L}`` (``mgs bag import``
+with ``ros2_ws/rigs/spectraquest.yaml``), learn a healthy reference from the
+first 60 % of the healthy file (``mgs baseline learn --to``), diagnose the
+last 40 % of it (``mgs diagnose --from``: the false-alarm share) and the whole
+broken-tooth file at the same load (the detected share); print the shares
+per load, which indicators decided, and the ROC of the gear-mesh verdict's
+score (the largest fault-evidence z of a window) pooled over the loads.
+
+Nothing is tuned per file: the rig description, the window (4 revolutions),
+S = 3 sidebands, H = 3 harmonics and the 3 σ / 6 σ family-wise limits are the
+defaults of the project.  The sample rate is the config's unconfirmed
+5 kHz unless ``--sample-rate`` is given; the verdicts do not depend on it.
+
+    python studies/real_gearbox.py [--data DIR] [--loads 0 30 60 90] [--channel a1]
+                                   [--roc docs/roc_real_gearbox.png] [--sample-rate HZ]
+
+Data: ``../shared/data/spectraquest-gearbox`` beside the repository (its
+README; Pandya & Parey, OpenEI submission 623, CC BY 4.0).
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Dict, List, Optional, Sequence
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[1]
+DEFAULT_DATA = REPO / ".." / "shared" / "data" / "spectraquest-gearbox"
+LOADS = (0, 30, 60, 90)
+TRAIN_SHARE = 0.6
+
+
+@dataclass
+class LoadResult:
+    load: int
+    train_windows: int
+    healthy_windows: int
+    false_alarms: int
+    broken_windows: int
+    detected: int
+    deciding: Dict[str, int]
+    healthy_scores: List[float]
+    broken_scores: List[float]
+    warn_limit: float
+
+    @property
+    def false_alarm_share(self) -> float:
+        return self.false_alarms / self.healthy_windows if self.healthy_windows else float("nan")
+
+    @property
+    def detected_share(self) -> float:
+        return self.detected / self.broken_windows if self.broken_windows else float("nan")
+
+
+def run_load(data: Path, load: int, work: Path, channel: str = "a1", sample_rate: Optional[float] = None,
+             rig_name: str = "spectraquest", log=lambda s: None) -> LoadResult:
+    """One load: import, learn on the first 60 % of the healthy file, diagnose (module docstring)."""
+    from mgs_twin.rig.cli import learn
+    from mgs_twin.rig.importer import import_files
+    from mgs_twin.rig.recording import read_rig_bag
+    from mgs_twin.rig.reference import diagnose_rig_bag
+    from mgs_twin.rig_config import load_rig_config
+
+    rig = load_rig_config(rig_name)
+    bags = {}
+    for kind in ("h", "b"):
+        f = data / f"{kind}30hz{load}.csv.gz"
+        bags[kind] = work / f"{kind}30hz{load}"
+        import_files([f], rig, bags[kind], sample_rate=sample_rate, load=float(load), log=log)
+    dur = read_rig_bag(bags["h"]).duration_s
+    split = TRAIN_SHARE * dur
+    ref_path = work / f"ref{load}.json"
+    ref = learn([bags["h"]], rig_name, ref_path, channel, t_to=split, log=log)
+    rh = diagnose_rig_bag(bags["h"], rig, ref_path, channel=channel, t_from=split, out_dir=work / f"dh{load}",
+                          figures=False, log=log)
+    rb = diagnose_rig_bag(bags["b"], rig, ref_path, channel=channel, out_dir=work / f"db{load}",
+                          figures=False, log=log)
+    flagged = ("WARN", "ERROR")
+    deciding: Dict[str, int] = {}
+    for w in rb["windows"]:
+        if w["level"] in flagged:
+            deciding[w["top"]] = deciding.get(w["top"], 0) + 1
+    return LoadResult(load, ref.points[0]["n_windows"], len(rh["windows"]),
+                      sum(w["level"] in flagged for w in rh["windows"]), len(rb["windows"]),
+                      sum(w["level"] in flagged for w in rb["windows"]), deciding,
+                      [w["score"] for w in rh["windows"]], [w["score"] for w in rb["windows"]],
+                      rb["windows"][0]["limit_warn"])
+
+
+def roc(healthy: Sequence[float], broken: Sequence[float]) -> np.ndarray:
+    """(threshold [σ], false-alarm rate, detection rate) rows, thresholds at every score."""
+    h, b = np.asarray(healthy, float), np.asarray(broken, float)
+    t = np.unique(np.concatenate([h, b, [-np.inf, np.inf]]))[::-1]
+    return np.array([(x, np.mean(h >= x), np.mean(b >= x)) for x in t])
+
+
+def write_roc(results: List[LoadResult], png: Path, md: Path, channel: str, command: str) -> None:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, ax = plt.subplots(figsize=(6, 5.5))
+    rows = []
+    for r in results:
+        c = roc(r.healthy_scores, r.broken_scores)
+        ax.plot(c[:, 1], c[:, 2], lw=1, label=f"load {r.load} %")
+    allh = [s for r in results for s in r.healthy_scores]
+    allb = [s for r in results for s in r.broken_scores]
+    c = roc(allh, allb)
+    ax.plot(c[:, 1], c[:, 2], "k", lw=2, label="all loads")
+    lim = results[0].warn_limit
+    fa, dr = float(np.mean(np.array(allh) >= lim)), float(np.mean(np.array(allb) >= lim))
+    ax.plot([fa], [dr], "ro", label=f"WARN limit {lim:.2f} σ")
+    ax.set_xlabel("false-alarm rate (healthy windows, last 40 %)")
+    ax.set_ylabel("detection rate (broken-tooth windows)")
+    ax.set_title(f"SpectraQuest gearbox, channel {channel}: gear-mesh score ROC", fontsize=9)
+    ax.set_xlim(-0.02, 1.02)
+    ax.set_ylim(-0.02, 1.02)
+    ax.legend(fontsize=8, loc="lower right")
+    fig.tight_layout()
+    fig.savefig(png, dpi=90)
+    plt.close(fig)
+    lines = [f"# ROC of the gear-mesh verdict on the SpectraQuest recordings (channel {channel})", "",
+             f"Made by `{command}` (studies/real_gearbox.py); figure `{png.name}`.",
+             "Score of a window: its largest fault-evidence z against the reference learned on the first "
+             "60 % of the healthy file at the same load; healthy windows: the last 40 % of that file; "
+             "broken: the whole broken-tooth file.", "",
+             "| load | reference windows | healthy windows | false alarms (WARN/ERROR) | broken windows | "
+             "detected | deciding indicators |", "|---|---|---|---|---|---|---|"]
+    for r in results:
+        dec = ", ".join(f"{k} ({v})" for k, v in sorted(r.deciding.items(), key=lambda kv: -kv[1])) or "-"
+        lines.append(f"| {r.load} % | {r.train_windows} | {r.healthy_windows} | {r.false_alarms} "
+                     f"({100 * r.false_alarm_share:.1f} %) | {r.broken_windows} | {r.detected} "
+                     f"({100 * r.detected_share:.1f} %) | {dec} |")
+    lines += ["", "Pooled over the loads (threshold on the score, σ):", "",
+              "| threshold [σ] | false-alarm rate | detection rate |", "|---|---|---|"]
+    for x in (2.0, 3.0, lim, 4.0, 5.0, 6.0, 8.0, 10.0):
+        lines.append(f"| {x:.2f} | {np.mean(np.array(allh) >= x):.3f} | {np.mean(np.array(allb) >= x):.3f} |")
+    md.write_text("\n".join(lines) + "\n")
+
+
+def main(argv: Optional[List[str]] = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--data", type=Path, default=DEFAULT_DATA)
+    ap.add_argument("--loads", type=int, nargs="+", default=list(LOADS))
+    ap.add_argument("--channel", default="a1")
+    ap.add_argument("--sample-rate", type=float)
+    ap.add_argument("--roc", type=Path, help="write the ROC PNG here (and its table beside it, .md)")
+    a = ap.parse_args(argv)
+    if not a.data.is_dir():
+        print(f"real_gearbox: no data folder {a.data} (see ../shared/data/README.md)", file=sys.stderr)
+        return 2
+    results = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for load in a.loads:
+            r = run_load(a.data, load, Path(tmp), a.channel, a.sample_rate)
+            results.append(r)
+            dec = ", ".join(f"{k} ({v})" for k, v in sorted(r.deciding.items(), key=lambda kv: -kv[1])) or "none"
+            print(f"load {load:2d} %: reference {r.train_windows} windows; healthy last 40 %: "
+                  f"{r.false_alarms}/{r.healthy_windows} false alarms ({100 * r.false_alarm_share:.1f} %); "
+                  f"broken tooth: {r.detected}/{r.broken_windows} detected ({100 * r.detected_share:.1f} %); "
+                  f"deciding: {dec}", flush=True)
+    fa = sum(r.false_alarms for r in results) / sum(r.healthy_windows for r in results)
+    det = float(np.mean([r.detected_share for r in results]))
+    print(f"all loads: false alarms {100 * fa:.1f} % of healthy windows (limit 5 %); detected share "
+          f"averaged over loads {100 * det:.1f} % (aim >= 50 %); WARN limit {results[0].warn_limit:.2f} σ "
+          f"(3 σ family-wise), channel {a.channel}")
+    if a.roc:
+        cmd = "python studies/real_gearbox.py " + " ".join(argv if argv is not None else sys.argv[1:])
+        write_roc(results, a.roc, a.roc.with_suffix(".md"), a.channel, cmd.strip())
+        print(f"ROC written to {a.roc} and {a.roc.with_suffix('.md')}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
