@@ -20,6 +20,8 @@ speed:
   shaft: input
   track_stage: s1
   nominal_hz: 30          # "30hz" in the file names (informational)
+  channel: a1             # one angle track for every channel (the first channel; the four show the
+                          # mesh family about equally: 2.8-8.2 decades summed over 5 harmonics)
 vibration_channels:
   - {name: a1, column: a1, position: "accelerometer 1 (direction 1 of 4)", unit: unknown}
   - {name: a2, column: a2, position: "accelerometer 2 (direction 2 of 4)", unit: unknown}

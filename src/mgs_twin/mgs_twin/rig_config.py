@@ -62,6 +62,7 @@ own (one stage, pinion 55 / gear 75 teeth, 3 pole pairs, channel
       track_stage: s1                    # vibration: the stage whose mesh line is tracked
       nominal_hz: 30                     # nominal: the constant [Hz]; else informational
       pulses_per_rev: 1                  # tacho
+      channel: a1                        # vibration: the channel tracked (default: the analysed one)
     vibration_channels:                  # unit: a known unit, or "unknown" (never left out)
       - {name: a1, column: a1, position: "housing, direction 1", unit: unknown}
       - {name: acc_y, column: 2, position: bearing 1 y, unit: g, sensitivity: 1.0}
@@ -312,6 +313,7 @@ class SpeedSource:
     track_stage: str = ""
     nominal_hz: Optional[float] = None
     pulses_per_rev: int = 1
+    channel: str = ""              # vibration: the channel whose mesh line is tracked ("": the analysed one)
 
 
 @dataclass(frozen=True)
@@ -444,6 +446,9 @@ def parse_rig_config(text: str, source: str = "<string>") -> RigConfig:
         if "vibration_channels" in raw else ()
     cur_ch = _channels(source, "current_channels", raw["current_channels"], "current") \
         if "current_channels" in raw else ()
+    if speed.channel and vib_ch and speed.channel not in [c.name for c in vib_ch]:
+        raise RigConfigError(f"{source}: speed.channel {speed.channel!r} is not one of the vibration_channels "
+                             f"{[c.name for c in vib_ch]}")
     pole_pairs = 3
     if "motor" in raw:
         m = raw["motor"]
@@ -545,7 +550,7 @@ def _gearbox(source: str, raw: Any) -> GearboxDescription:
 
 def _speed(source: str, raw: Any, gearbox: GearboxDescription) -> SpeedSource:
     where = "speed"
-    keys = {"source", "shaft", "track_stage", "nominal_hz", "pulses_per_rev"}
+    keys = {"source", "shaft", "track_stage", "nominal_hz", "pulses_per_rev", "channel"}
     if not isinstance(raw, dict) or set(raw) - keys:
         raise _err(source, where, f"a mapping with keys {sorted(keys)}, got {raw!r}")
     src = raw.get("source")
@@ -568,7 +573,10 @@ def _speed(source: str, raw: Any, gearbox: GearboxDescription) -> SpeedSource:
     if src == "nominal" and nominal is None:
         raise _err(source, where, "'nominal_hz' [Hz] is required with source: nominal")
     ppr = _int(source, where, "pulses_per_rev", raw.get("pulses_per_rev", 1))
-    return SpeedSource(src, shaft, track, nominal, ppr)
+    ch = raw.get("channel", "")
+    if not isinstance(ch, str):
+        raise _err(source, where, f"'channel' must be a vibration channel's name, got {ch!r}")
+    return SpeedSource(src, shaft, track, nominal, ppr, ch)
 
 
 def _channels(source: str, key: str, raw: Any, quantity: str) -> Tuple[Channel, ...]:

@@ -86,11 +86,12 @@ def analyse(rec: RigRecording, rig: RigConfig, channel: Optional[str] = None,
     rig.channel(ch)                               # named in the config (else a clear error)
     x = rec.channel(ch)
     unit = rec.units[rec.channels.index(ch)]
+    tracked = rig.speed.channel or ch
     try:
-        track = angle_track(rig, x, rec.fs)
+        track = angle_track(rig, rec.channel(tracked), rec.fs)
     except SpeedEstimateError as exc:
         raise RecordingError(f"{rec.bag}: channel {ch}: {exc}") from None
-    notes = [track.note] + rig.gearbox.unknown()
+    notes = [f"channel {tracked}: {track.note}"] + rig.gearbox.unknown()
     meshes = list(rig.gearbox.mesh_orders().items())
     shafts = list(rig.gearbox.shaft_orders().items())
     p = params
