@@ -1,0 +1,44 @@
+"""The real recordings (../shared/data/spectraquest-gearbox): studies/real_gearbox.py on part of them."""
+import importlib.util
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+DATA = REPO / ".." / "shared" / "data" / "spectraquest-gearbox"
+
+pytestmark = [pytest.mark.slow,
+              pytest.mark.skipif(not (DATA / "h30hz90.csv.gz").exists(),
+                                 reason=f"the SpectraQuest recordings are not at {DATA}")]
+
+
+def _study():
+    spec = importlib.util.spec_from_file_location("real_gearbox", REPO / "studies" / "real_gearbox.py")
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules.setdefault("real_gearbox", mod)        # dataclasses look their module up
+    spec.loader.exec_module(mod)
+    return mod
+
+
+@pytest.mark.parametrize("load", [30, 90])
+def test_learned_on_60_percent_of_the_healthy_file_the_rest_passes_and_the_broken_tooth_is_flagged(tmp_path, load):
+    r = _study().run_load(DATA, load, tmp_path, "a1")
+    assert r.healthy_windows >= 20 and r.broken_windows >= 45
+    assert r.false_alarm_share <= 0.05                       # the issue: <= 5 % false-alarm windows
+    assert r.detected_share >= 0.5                           # the issue's aim, here per load
+    # the decision rests on fault evidence (sideband / envelope families, NB4, ER, residual)
+    assert all(k.startswith(("vib.sbfam_s1_", "vib.env_s1_", "vib.nb4", "vib.er", "vib.res_")) for k in r.deciding)
+
+
+def test_the_verdicts_do_not_depend_on_the_nominal_sample_rate(tmp_path):
+    st = _study()
+    (tmp_path / "a").mkdir()
+    (tmp_path / "b").mkdir()
+    a = st.run_load(DATA, 90, tmp_path / "a", "a1", sample_rate=5000.0)
+    b = st.run_load(DATA, 90, tmp_path / "b", "a1", sample_rate=12_900.0)
+    assert (a.false_alarms, a.detected, a.healthy_windows, a.broken_windows) == \
+        (b.false_alarms, b.detected, b.healthy_windows, b.broken_windows)
+    np.testing.assert_allclose(a.broken_scores, b.broken_scores, rtol=1e-9)
+    np.testing.assert_allclose(a.healthy_scores, b.healthy_scores, rtol=1e-9)
