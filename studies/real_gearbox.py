@@ -101,7 +101,8 @@ def roc(healthy: Sequence[float], broken: Sequence[float]) -> np.ndarray:
     return np.array([(x, np.mean(h >= x), np.mean(b >= x)) for x in t])
 
 
-def write_roc(results: List[LoadResult], png: Path, md: Path, channel: str, command: str) -> None:
+def write_roc(results: List[LoadResult], png: Path, md: Path, channel: str, command: str,
+              extra: Sequence[str] = ()) -> None:
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -140,40 +141,55 @@ def write_roc(results: List[LoadResult], png: Path, md: Path, channel: str, comm
                      f"({100 * r.detected_share:.1f} %) | {dec} |")
     lines += ["", "Pooled over the loads (threshold on the score, σ):", "",
               "| threshold [σ] | false-alarm rate | detection rate |", "|---|---|---|"]
-    for x in (2.0, 3.0, lim, 4.0, 5.0, 6.0, 8.0, 10.0):
+    for x in sorted((2.0, 3.0, lim, 4.0, 5.0, 6.0, 8.0, 10.0)):
         lines.append(f"| {x:.2f} | {np.mean(np.array(allh) >= x):.3f} | {np.mean(np.array(allb) >= x):.3f} |")
-    md.write_text("\n".join(lines) + "\n")
+    md.write_text("\n".join(lines + list(extra)) + "\n")
 
 
 def main(argv: Optional[List[str]] = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--data", type=Path, default=DEFAULT_DATA)
     ap.add_argument("--loads", type=int, nargs="+", default=list(LOADS))
-    ap.add_argument("--channel", default="a1")
+    ap.add_argument("--channel", nargs="+", default=["a1"],
+                    help="channels, each analysed on its own (the ROC is of the first)")
     ap.add_argument("--sample-rate", type=float)
     ap.add_argument("--roc", type=Path, help="write the ROC PNG here (and its table beside it, .md)")
     a = ap.parse_args(argv)
     if not a.data.is_dir():
         print(f"real_gearbox: no data folder {a.data} (see ../shared/data/README.md)", file=sys.stderr)
         return 2
-    results = []
+    summary = []
+    first: List[LoadResult] = []
     with tempfile.TemporaryDirectory() as tmp:
-        for load in a.loads:
-            r = run_load(a.data, load, Path(tmp), a.channel, a.sample_rate)
-            results.append(r)
-            dec = ", ".join(f"{k} ({v})" for k, v in sorted(r.deciding.items(), key=lambda kv: -kv[1])) or "none"
-            print(f"load {load:2d} %: reference {r.train_windows} windows; healthy last 40 %: "
-                  f"{r.false_alarms}/{r.healthy_windows} false alarms ({100 * r.false_alarm_share:.1f} %); "
-                  f"broken tooth: {r.detected}/{r.broken_windows} detected ({100 * r.detected_share:.1f} %); "
-                  f"deciding: {dec}", flush=True)
-    fa = sum(r.false_alarms for r in results) / sum(r.healthy_windows for r in results)
-    det = float(np.mean([r.detected_share for r in results]))
-    print(f"all loads: false alarms {100 * fa:.1f} % of healthy windows (limit 5 %); detected share "
-          f"averaged over loads {100 * det:.1f} % (aim >= 50 %); WARN limit {results[0].warn_limit:.2f} σ "
-          f"(3 σ family-wise), channel {a.channel}")
+        for ch in a.channel:
+            results = []
+            for load in a.loads:
+                work = Path(tmp) / ch
+                work.mkdir(exist_ok=True)
+                r = run_load(a.data, load, work, ch, a.sample_rate)
+                results.append(r)
+                dec = ", ".join(f"{k} ({v})" for k, v in sorted(r.deciding.items(), key=lambda kv: -kv[1])) or "none"
+                print(f"channel {ch}, load {load:2d} %: reference {r.train_windows} windows; healthy last 40 %: "
+                      f"{r.false_alarms}/{r.healthy_windows} false alarms ({100 * r.false_alarm_share:.1f} %); "
+                      f"broken tooth: {r.detected}/{r.broken_windows} detected ({100 * r.detected_share:.1f} %); "
+                      f"deciding: {dec}", flush=True)
+            fa = sum(r.false_alarms for r in results) / sum(r.healthy_windows for r in results)
+            det = float(np.mean([r.detected_share for r in results]))
+            print(f"channel {ch}, all loads: false alarms {100 * fa:.1f} % of healthy windows (limit 5 %); "
+                  f"detected share averaged over loads {100 * det:.1f} % (aim >= 50 %); WARN limit "
+                  f"{results[0].warn_limit:.2f} σ (3 σ family-wise)")
+            summary.append(f"| {ch} | " + " | ".join(
+                f"{100 * r.false_alarm_share:.1f} / {100 * r.detected_share:.1f}" for r in results)
+                + f" | {100 * fa:.1f} / {100 * det:.1f} |")
+            if not first:
+                first = results
     if a.roc:
         cmd = "python studies/real_gearbox.py " + " ".join(argv if argv is not None else sys.argv[1:])
-        write_roc(results, a.roc, a.roc.with_suffix(".md"), a.channel, cmd.strip())
+        extra = ["", "Each channel on its own (false-alarm % / detected %, same procedure; the angle track "
+                 "is from channel a1's mesh line, speed.channel of the rig config):", "",
+                 "| channel | " + " | ".join(f"load {x} %" for x in a.loads) + " | all loads |",
+                 "|---|" + "---|" * (len(a.loads) + 1)] + summary
+        write_roc(first, a.roc, a.roc.with_suffix(".md"), a.channel[0], cmd.strip(), extra)
         print(f"ROC written to {a.roc} and {a.roc.with_suffix('.md')}")
     return 0
 
