@@ -13,7 +13,7 @@ S = 3 sidebands, H = 3 harmonics and the 3 σ / 6 σ family-wise limits are the
 defaults of the project.  The sample rate is the config's unconfirmed
 5 kHz unless ``--sample-rate`` is given; the verdicts do not depend on it.
 
-    python studies/real_gearbox.py [--data DIR] [--loads 0 30 60 90] [--channel a1]
+    python studies/real_gearbox.py [--data DIR] [--loads 0 30 60 90] [--channel all a1 ...]
                                    [--roc docs/roc_real_gearbox.png] [--sample-rate HZ]
 
 Data: ``../shared/data/spectraquest-gearbox`` beside the repository (its
@@ -59,7 +59,7 @@ class LoadResult:
         return self.detected / self.broken_windows if self.broken_windows else float("nan")
 
 
-def run_load(data: Path, load: int, work: Path, channel: str = "a1", sample_rate: Optional[float] = None,
+def run_load(data: Path, load: int, work: Path, channel: str = "all", sample_rate: Optional[float] = None,
              rig_name: str = "spectraquest", log=lambda s: None) -> LoadResult:
     """One load: import, learn on the first 60 % of the healthy file, diagnose (module docstring)."""
     from mgs_twin.rig.cli import learn
@@ -150,8 +150,9 @@ def main(argv: Optional[List[str]] = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--data", type=Path, default=DEFAULT_DATA)
     ap.add_argument("--loads", type=int, nargs="+", default=list(LOADS))
-    ap.add_argument("--channel", nargs="+", default=["a1"],
-                    help="channels, each analysed on its own (the ROC is of the first)")
+    ap.add_argument("--channel", nargs="+", default=["all"],
+                    help="channel specs, each studied on its own: a name, names joined by ',', or 'all' "
+                         "(one verdict over every channel; the default); the ROC is of the first")
     ap.add_argument("--sample-rate", type=float)
     ap.add_argument("--roc", type=Path, help="write the ROC PNG here (and its table beside it, .md)")
     a = ap.parse_args(argv)
@@ -185,8 +186,9 @@ def main(argv: Optional[List[str]] = None) -> int:
                 first = results
     if a.roc:
         cmd = "python studies/real_gearbox.py " + " ".join(argv if argv is not None else sys.argv[1:])
-        extra = ["", "Each channel on its own (false-alarm % / detected %, same procedure; the angle track "
-                 "is from channel a1's mesh line, speed.channel of the rig config):", "",
+        extra = ["", "Per channel spec (false-alarm % / detected %, same procedure; 'all' is one verdict over "
+                 "the four channels; the angle track is from channel a1's mesh line, speed.channel of the "
+                 "rig config):", "",
                  "| channel | " + " | ".join(f"load {x} %" for x in a.loads) + " | all loads |",
                  "|---|" + "---|" * (len(a.loads) + 1)] + summary
         write_roc(first, a.roc, a.roc.with_suffix(".md"), a.channel[0], cmd.strip(), extra)

@@ -24,12 +24,13 @@ def _study():
 
 @pytest.mark.parametrize("load", [30, 90])
 def test_learned_on_60_percent_of_the_healthy_file_the_rest_passes_and_the_broken_tooth_is_flagged(tmp_path, load):
-    r = _study().run_load(DATA, load, tmp_path, "a1")
+    r = _study().run_load(DATA, load, tmp_path, "all")      # one verdict over the four accelerometers
     assert r.healthy_windows >= 20 and r.broken_windows >= 45
     assert r.false_alarm_share <= 0.05                       # the issue: <= 5 % false-alarm windows
     assert r.detected_share >= 0.5                           # the issue's aim, here per load
     # the decision rests on fault evidence (sideband / envelope families, NB4, ER, residual)
-    assert all(k.startswith(("vib.sbfam_s1_", "vib.env_s1_", "vib.nb4", "vib.er", "vib.res_")) for k in r.deciding)
+    assert all(k.split("/")[-1].startswith(("vib.sbfam_s1_", "vib.env_s1_", "vib.nb4", "vib.er", "vib.res_"))
+               for k in r.deciding)
 
 
 def test_the_verdicts_do_not_depend_on_the_nominal_sample_rate(tmp_path):

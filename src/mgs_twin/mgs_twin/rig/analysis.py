@@ -35,7 +35,7 @@ from mgs_monitor.speed import AngleTrack, SpeedEstimateError, angle_from_nominal
 from ..rig_config import RigConfig
 from .recording import RecordingError, RigRecording
 
-__all__ = ["AnalysisParams", "RigWindow", "angle_track", "analyse"]
+__all__ = ["AnalysisParams", "RigWindow", "angle_track", "analyse", "channels_of", "base_name"]
 
 TWO_PI = 2.0 * math.pi
 
@@ -76,27 +76,48 @@ def angle_track(rig: RigConfig, x: np.ndarray, fs: float) -> AngleTrack:
                          f"tacho topic; use 'vibration' (track a mesh of known order) or 'nominal'")
 
 
+def channels_of(rig: RigConfig, channel: Optional[str]) -> List[str]:
+    """The channels a ``--channel`` value names: one name, several joined by ',', or
+    'all' (every configured vibration channel); default the first configured."""
+    if channel is None:
+        return [rig.vibration_channels[0].name]
+    names = [c.name for c in rig.vibration_channels] if channel == "all" else \
+        [c.strip() for c in channel.split(",") if c.strip()]
+    for c in names:
+        rig.channel(c)                            # named in the config (else a clear error)
+    if not names:
+        raise RecordingError(f"--channel {channel!r} names no channel")
+    return names
+
+
+def base_name(name: str) -> str:
+    """An indicator's name without its channel prefix ("a1/vib.er" -> "vib.er")."""
+    return name.split("/", 1)[-1]
+
+
 def analyse(rec: RigRecording, rig: RigConfig, channel: Optional[str] = None,
             params: AnalysisParams = AnalysisParams(), t_from: Optional[float] = None,
             t_to: Optional[float] = None) -> Tuple[List[RigWindow], AngleTrack, List[str]]:
-    """Indicators of every whole-revolution window of ``channel`` (default: the
-    config's first vibration channel) within [t_from, t_to] [s after the first
-    sample].  Returns (windows, the angle track, notes in words)."""
-    ch = channel or rig.vibration_channels[0].name
-    rig.channel(ch)                               # named in the config (else a clear error)
-    x = rec.channel(ch)
-    unit = rec.units[rec.channels.index(ch)]
-    tracked = rig.speed.channel or ch
+    """Indicators of every whole-revolution window of ``channel`` (:func:`channels_of`;
+    default the config's first vibration channel) within [t_from, t_to] [s after the
+    first sample].  With several channels the windows are the same revolutions of
+    one angle track (``speed.channel``, else the first channel's) and each
+    indicator name is prefixed with its channel ("a2/vib.er").  Returns
+    (windows, the angle track, notes in words)."""
+    chs = channels_of(rig, channel)
+    xs = [rec.channel(c) for c in chs]
+    units_ch = [rec.units[rec.channels.index(c)] for c in chs]
+    tracked = rig.speed.channel or chs[0]
     try:
         track = angle_track(rig, rec.channel(tracked), rec.fs)
     except SpeedEstimateError as exc:
-        raise RecordingError(f"{rec.bag}: channel {ch}: {exc}") from None
+        raise RecordingError(f"{rec.bag}: channel {tracked}: {exc}") from None
     notes = [f"channel {tracked}: {track.note}"] + rig.gearbox.unknown()
     meshes = list(rig.gearbox.mesh_orders().items())
     shafts = list(rig.gearbox.shaft_orders().items())
     p = params
     th = track.theta
-    n = x.size
+    n = xs[0].size
     lo = 0 if t_from is None else max(0, int(math.ceil(t_from * rec.fs)))
     hi = n if t_to is None else min(n, int(math.floor(t_to * rec.fs)))
     ok = np.flatnonzero(track.valid[lo:hi]) + lo
@@ -107,7 +128,6 @@ def analyse(rec: RigRecording, rig: RigConfig, channel: Optional[str] = None,
     b0 = TWO_PI * math.ceil(th[ok[0] + margin] / TWO_PI)
     b_last = th[ok[-1] - margin]
     n_rev = 1 << max(0, math.ceil(math.log2(max(p.min_samples_per_rev, track.samples_per_rev))))
-    z_first = meshes[0][1] if meshes else None
     out: List[RigWindow] = []
     k_all = np.arange(n)
     b = b0
@@ -115,34 +135,47 @@ def analyse(rec: RigRecording, rig: RigConfig, channel: Optional[str] = None,
     while b + span <= b_last:
         i0 = int(np.searchsorted(th, b)) - margin
         i1 = int(np.searchsorted(th, b + span)) + margin
-        xa = resample_to_angle(th[i0:i1], x[i0:i1], b, p.revolutions, n_rev)
-        raw = x[i0 + margin:i1 - margin]
         vals: Dict[str, float] = {}
         units: Dict[str, str] = {}
-        vals["vib.rms"], units["vib.rms"] = ind.rms(raw - raw.mean()), unit
-        vals["vib.peak"], units["vib.peak"] = ind.peak(raw - raw.mean()), unit
-        vals["vib.crest"], units["vib.crest"] = ind.crest_factor(raw - raw.mean()), "1"
-        vals["vib.kurtosis"], units["vib.kurtosis"] = ind.kurtosis(raw), "1"
-        R = p.revolutions
-        if z_first is not None and abs(z_first - round(z_first)) < 1e-9:
-            zi = int(round(z_first))
-            avg = tsa(xa, R)
-            d = difference_signal(avg, zi, p.harmonics, p.residual_shaft_orders, 1)
-            for name, v in (("fm0", ind.fm0(avg, zi, p.harmonics)), ("fm4", ind.fm4(d)),
-                            ("m6a", ind.m6a(d)), ("m8a", ind.m8a(d))):
-                vals["vib." + name], units["vib." + name] = v, "1"
-            spec = np.fft.rfft(xa)
-            ms = float(np.mean((xa - xa.mean()) ** 2))
-            for h in range(1, p.harmonics + 1):
-                e = ind.order_energy(spec, xa.size, R, h * zi)
-                vals[f"vib.mesh{h}_energy"] = 10 * math.log10(max(e / ms, 1e-30))
-                units[f"vib.mesh{h}_energy"] = "dB re mean square"
-        for name, (v, u) in ind.fault_evidence(xa, R, meshes, shafts, p.sidebands, p.harmonics,
-                                               p.residual_shaft_orders).items():
-            vals[name], units[name] = v, u
-        vals = {k: v for k, v in vals.items() if math.isfinite(v)}
+        for ch, x, unit in zip(chs, xs, units_ch):
+            v, u = _indicators(x[i0:i1], th[i0:i1], b, n_rev, unit, meshes, shafts, p, margin)
+            pre = f"{ch}/" if len(chs) > 1 else ""
+            vals.update({pre + k: val for k, val in v.items()})
+            units.update({pre + k: un for k, un in u.items()})
         t_s = float(np.interp(b, th, k_all)) / rec.fs
         t_e = float(np.interp(b + span, th, k_all)) / rec.fs
         out.append(RigWindow(t_s, t_e, span / (t_e - t_s), rec.load, vals, units))
         b += span
     return out, track, notes
+
+
+def _indicators(x, th, b, n_rev, unit, meshes, shafts, p: AnalysisParams, margin: int):
+    """The indicators of one channel over one window (module docstring, 3)."""
+    R = p.revolutions
+    xa = resample_to_angle(th, x, b, R, n_rev)
+    raw = x[margin:x.size - margin]
+    vals: Dict[str, float] = {}
+    units: Dict[str, str] = {}
+    vals["vib.rms"], units["vib.rms"] = ind.rms(raw - raw.mean()), unit
+    vals["vib.peak"], units["vib.peak"] = ind.peak(raw - raw.mean()), unit
+    vals["vib.crest"], units["vib.crest"] = ind.crest_factor(raw - raw.mean()), "1"
+    vals["vib.kurtosis"], units["vib.kurtosis"] = ind.kurtosis(raw), "1"
+    z_first = meshes[0][1] if meshes else None
+    if z_first is not None and abs(z_first - round(z_first)) < 1e-9:
+        zi = int(round(z_first))
+        avg = tsa(xa, R)
+        d = difference_signal(avg, zi, p.harmonics, p.residual_shaft_orders, 1)
+        for name, v in (("fm0", ind.fm0(avg, zi, p.harmonics)), ("fm4", ind.fm4(d)),
+                        ("m6a", ind.m6a(d)), ("m8a", ind.m8a(d))):
+            vals["vib." + name], units["vib." + name] = v, "1"
+        spec = np.fft.rfft(xa)
+        ms = float(np.mean((xa - xa.mean()) ** 2))
+        for h in range(1, p.harmonics + 1):
+            e = ind.order_energy(spec, xa.size, R, h * zi)
+            vals[f"vib.mesh{h}_energy"] = 10 * math.log10(max(e / ms, 1e-30))
+            units[f"vib.mesh{h}_energy"] = "dB re mean square"
+    for name, (v, u) in ind.fault_evidence(xa, R, meshes, shafts, p.sidebands, p.harmonics,
+                                           p.residual_shaft_orders).items():
+        vals[name], units[name] = v, u
+    vals = {k: v for k, v in vals.items() if math.isfinite(v)}
+    return vals, units

@@ -29,7 +29,8 @@ def add_baseline_parser(sub) -> None:
     bl.add_argument("bags", nargs="+", type=Path, metavar="BAG")
     bl.add_argument("--rig", required=True, metavar="CONFIG")
     bl.add_argument("-o", "--out", required=True, type=Path, metavar="FILE")
-    bl.add_argument("--channel", metavar="NAME", help="vibration channel (default: the config's first)")
+    bl.add_argument("--channel", metavar="NAME", help="vibration channel, several joined by ',', or 'all' "
+                    "(default: all, one verdict over every channel)")
     bl.add_argument("--from", dest="t_from", type=float, metavar="S", help="use windows from S s on")
     bl.add_argument("--to", dest="t_to", type=float, metavar="S", help="use windows up to S s")
 
@@ -37,7 +38,8 @@ def add_baseline_parser(sub) -> None:
 def add_diagnose_options(d) -> None:
     d.add_argument("--rig", metavar="CONFIG", help="a rig bag: the rig's description")
     d.add_argument("--baseline", type=Path, metavar="FILE", help="a rig bag: its healthy reference")
-    d.add_argument("--channel", metavar="NAME", help="a rig bag: the vibration channel")
+    d.add_argument("--channel", metavar="NAME", help="a rig bag: the vibration channel(s) (default: the "
+                   "reference's)")
     d.add_argument("--from", dest="t_from", type=float, metavar="S", help="from S s after the first sample")
     d.add_argument("--to", dest="t_to", type=float, metavar="S", help="up to S s after the first sample")
 
@@ -61,7 +63,9 @@ def learn(bags: List[Path], rig_name: str, out: Path, channel: Optional[str] = N
     from .recording import read_rig_bag
     from .reference import learn_reference
     rig = load_rig_config(rig_name)
-    ch = channel or rig.vibration_channels[0].name
+    ch = channel or "all"
+    if ch == "all":
+        ch = ",".join(c.name for c in rig.vibration_channels)
     runs, unit = [], None
     for b in bags:
         rec = read_rig_bag(b)

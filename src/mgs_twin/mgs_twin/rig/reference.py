@@ -52,7 +52,7 @@ from mgs_monitor.diagnosis import ERROR, OK, UNKNOWN, WARN
 from mgs_monitor.indicators import FAULT_PREFIXES
 
 from ..rig_config import RigConfig
-from .analysis import AnalysisParams, RigWindow, analyse
+from .analysis import AnalysisParams, RigWindow, analyse, base_name
 from .recording import RecordingError, read_rig_bag
 
 __all__ = ["FORMAT", "RigReference", "ReferenceError", "learn_reference", "diagnose_windows", "is_fault",
@@ -66,8 +66,9 @@ class ReferenceError(ValueError):
 
 
 def is_fault(name: str) -> bool:
-    """True for a fault-evidence indicator (it may decide the gear-mesh verdict)."""
-    return name.startswith(FAULT_PREFIXES)
+    """True for a fault-evidence indicator (it may decide the gear-mesh verdict);
+    a channel prefix ("a2/") is ignored."""
+    return base_name(name).startswith(FAULT_PREFIXES)
 
 
 @dataclass(frozen=True)
@@ -102,7 +103,8 @@ class RigReference:
                 f"the reference was learned on rig {theirs.get('rig')!r}, not on this rig {mine.get('rig')!r} "
                 f"({rig.source}): {', '.join(f'{k}: {theirs.get(k)} vs {mine.get(k)}' for k in diff)}; "
                 f"learn one on this rig (mgs baseline learn)")
-        if self.doc["channel"] != channel:
+        norm = lambda c: ",".join(x.name for x in rig.vibration_channels) if c == "all" else c  # noqa: E731
+        if norm(self.doc["channel"]) != norm(channel):
             raise ReferenceError(f"the reference is of channel {self.doc['channel']!r}, not {channel!r}")
         if self.doc["analysis"] != _params_doc(params):
             raise ReferenceError(f"the reference was learned with analysis settings {self.doc['analysis']}, "
@@ -234,14 +236,16 @@ def _between_points(points: List[Dict[str, Any]]) -> None:
 def _suspect(name: str, rig: RigConfig) -> str:
     """Which mesh and shaft an indicator name speaks for, in words."""
     stages = {st.name: st for st in rig.gearbox.stages}
+    where = f" (channel {name.split('/', 1)[0]})" if "/" in name else ""
+    name = base_name(name)
     parts = name.split("_")
     st = next((stages[x] for x in parts if x in stages), None)
     shaft = next((x for x in rig.gearbox.shafts if name.endswith("_" + x)), None)
     if st is None:
-        return "the gear mesh (TSA statistics: the reference shaft's gears)"
+        return "the gear mesh (TSA statistics: the reference shaft's gears)" + where
     if shaft is None:
-        return f"stage {st.name} mesh ({st.driver} -> {st.driven})"
-    return f"a gear on shaft {shaft} (stage {st.name} mesh, {st.driver} -> {st.driven})"
+        return f"stage {st.name} mesh ({st.driver} -> {st.driven})" + where
+    return f"a gear on shaft {shaft} (stage {st.name} mesh, {st.driver} -> {st.driven})" + where
 
 
 @dataclass(frozen=True)
@@ -268,7 +272,7 @@ LOG_PREFIXES = ("vib.nb4", "vib.er", "vib.res_")
 
 def scored_value(name: str, x: float) -> float:
     """The value the reference holds for indicator ``name``: ln(x) for LOG_PREFIXES, else x."""
-    if name.startswith(LOG_PREFIXES):
+    if base_name(name).startswith(LOG_PREFIXES):
         return math.log(x) if x > 0 else float("-inf")
     return x
 
@@ -318,11 +322,11 @@ def diagnose_windows(windows: List[RigWindow], ref: RigReference, rig: RigConfig
             mu, sd = r[k]
             x = scored_value(k, x)
             fl = floor_db if w.units.get(k, "").startswith("dB") else 0.0
-            rel = 0.0 if k.startswith(LOG_PREFIXES) else floor_rel * abs(mu)
+            rel = 0.0 if base_name(k).startswith(LOG_PREFIXES) else floor_rel * abs(mu)
             s_eff = max(sd, rel, fl) * infl
             z = (x - mu) / s_eff if s_eff > 0 else 0.0
             if is_fault(k):
-                two = k.startswith(TWO_SIDED_PREFIXES)
+                two = base_name(k).startswith(TWO_SIDED_PREFIXES)
                 m_eff += 2 if two else 1
                 scored.append((abs(z) if two else z, z, k, x, mu, s_eff))
             else:
@@ -338,7 +342,7 @@ def diagnose_windows(windows: List[RigWindow], ref: RigReference, rig: RigConfig
 
         def words(sc) -> str:
             _, z, k, x, mu, s = sc
-            ln = "ln " if k.startswith(LOG_PREFIXES) else ""
+            ln = "ln " if base_name(k).startswith(LOG_PREFIXES) else ""
             return f"{ln}{k} = {x:.4g} {w.units.get(k, '')} vs reference {mu:.4g} ± {s:.4g} ({z:+.1f} σ)"
 
         if lvl == OK:
@@ -369,6 +373,8 @@ def diagnose_rig_bag(bag_dir: Path, rig: RigConfig, reference: Path, *, channel:
     ref = RigReference.load(reference)
     ch = channel or ref.doc["channel"]
     ref.check_rig(rig, ch, params)
+    if ch == "all":
+        ch = ",".join(c.name for c in rig.vibration_channels)
     rec = read_rig_bag(bag_dir)
     if ref.doc.get("load_unit", "") != rec.load_unit and rec.load is not None:
         raise ReferenceError(f"{rec.bag}: load unit {rec.load_unit!r}, the reference's is "
