@@ -177,8 +177,8 @@ def test_a_reference_learned_here_flags_a_damaged_tooth_names_the_shaft_and_refu
     healthy = _bag(tmp_path, rig, "h9", seed=30)
     broken = _bag(tmp_path, rig, "b", seed=31, fault=0.8)
     out = tmp_path / "rep"
-    assert main(["diagnose", str(healthy), "--rig", str(tmp_path / "bench.yaml"), "--baseline", str(ref_file),
-                 "--out", str(out / "h"), "--no-figures"]) == 0
+    # without --rig: the description stored in the bag at import
+    assert main(["diagnose", str(healthy), "--baseline", str(ref_file), "--out", str(out / "h"), "--no-figures"]) == 0
     assert main(["diagnose", str(broken), "--rig", str(tmp_path / "bench.yaml"), "--baseline", str(ref_file),
                  "--out", str(out / "b")]) == 0
     rh = json.loads((out / "h" / "report.json").read_text())
@@ -187,7 +187,9 @@ def test_a_reference_learned_here_flags_a_damaged_tooth_names_the_shaft_and_refu
     assert n_h >= 40 and rh["counts"]["WARN"] + rh["counts"]["ERROR"] <= 0.05 * n_h
     flagged = [w for w in rb["windows"] if w["level"] in ("WARN", "ERROR")]
     assert len(flagged) >= 0.9 * len(rb["windows"])
-    assert all(w["top"].startswith(("vib.sbfam_", "vib.env_", "vib.nb4", "vib.er", "vib.res_")) for w in flagged)
+    assert all(w["top"].split("/")[-1].startswith(("vib.sbfam_", "vib.env_", "vib.nb4", "vib.er", "vib.res_"))
+               for w in flagged)
+    assert all(w["top"].startswith("acc/") for w in flagged)     # the channel with the damaged tooth
     assert "suspect: a gear on shaft in" in flagged[0]["reason"] or "suspect: the gear mesh" in flagged[0]["reason"]
     assert "severity not calibrated" in flagged[0]["reason"]
     assert (out / "b" / "report.png").stat().st_size > 10_000
@@ -216,7 +218,7 @@ def test_the_cli_says_what_is_wrong_and_exits_2(tmp_path, capsys):
     rig = _rig(tmp_path)
     h = _bag(tmp_path, rig, "h", seed=50, n=30_000)
     assert main(["diagnose", str(h)]) == 2
-    assert "give --rig CONFIG and --baseline FILE" in capsys.readouterr().err
+    assert "give --baseline FILE" in capsys.readouterr().err
     assert main(["bag", "import", str(tmp_path / "h.csv"), "--rig", "nosuchrig", "-o", str(tmp_path / "x")]) == 2
     assert "rig configuration nosuchrig not found" in capsys.readouterr().err
     assert main(["diagnose", str(h), "--rig", str(tmp_path / "bench.yaml"), "--baseline", str(tmp_path / "h.csv")]) == 2

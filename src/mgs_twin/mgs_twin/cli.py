@@ -3,10 +3,10 @@
     mgs run [SCENARIO] [--speed RPM] [--load NM] [--crack RATIO] [--duration S]
             [--step US] [--seed N] [--controller pi|smc] [--bag DIR | --no-bag]
             [--processes] [--rate X] [--domain N] [--topics T ...] [--exclude-topics T ...]
-    mgs diagnose BAG [--out DIR] [--no-figures] [--rig CONFIG --baseline FILE] [--channel NAME] [--from S] [--to S]
+    mgs diagnose BAG [--out DIR] [--no-figures] [[--rig CONFIG] --baseline FILE] [--channel NAME] [--from S] [--to S]
     mgs bag info BAG
     mgs bag import FILE... --rig CONFIG -o BAG [--sample-rate HZ] [--load L]
-    mgs baseline learn BAG... --rig CONFIG -o FILE [--channel NAME] [--from S] [--to S]
+    mgs baseline learn BAG... [--rig CONFIG] -o FILE [--channel NAME] [--from S] [--to S]
     mgs bag recover BAG
     mgs replay BAG [--rate X] [--clock [HZ]] [--clock-topics-all] [--topics T ...]
                [--remap OLD:=NEW ...] [--loop] [--start-offset S] [--playback-duration S]

@@ -137,16 +137,18 @@ def write_rig_figure(rec, rig, channel: str, track, verdicts, out_png: Path) -> 
         o = np.arange(xa.size // 2 + 1) / R
         a = 2 * np.abs(np.fft.rfft(xa - xa.mean())) / xa.size
         ax = axes[0]
-        ax.semilogy(o, a + 1e-30, lw=0.5)
         top = 3.5 * max(meshes.values()) if meshes else 100.0
-        ax.set_xlim(0, min(top, o[-1]))
+        sel = (o > 0) & (o <= min(top, o[-1]))
         for name, z in meshes.items():
             for h in (1, 2, 3):
-                ax.axvline(h * z, color="r", ls="--", lw=0.7)
+                ax.axvline(h * z, color="r", ls="--", lw=0.6, alpha=0.5, zorder=1)
                 for so in shafts.values():
                     for k in (1, 2, 3):
                         for sgn in (-1, 1):
-                            ax.axvline(h * z + sgn * k * so, color="orange", ls=":", lw=0.5)
+                            ax.axvline(h * z + sgn * k * so, color="orange", ls=":", lw=0.5, alpha=0.6, zorder=1)
+        ax.semilogy(o[sel], a[sel], lw=0.5, zorder=2)
+        ax.set_xlim(0, min(top, o[-1]))
+        ax.set_ylim(np.percentile(a[sel], 1), 2 * a[sel].max())
         ax.set_xlabel(f"order [1/rev of shaft {rig.gearbox.reference_shaft}]")
         ax.set_title(f"{rec.bag}, channel {channel} [{rec.units[rec.channels.index(channel)]}]: order spectrum "
                      f"over {R} revolutions; mesh harmonics red, shaft sidebands orange\n{track.note}", fontsize=8)

@@ -1,8 +1,10 @@
 """The rig verbs of ``mgs`` (thin over importer / reference; added to cli.py's parser).
 
     mgs bag import FILE... --rig CONFIG -o BAG [--sample-rate HZ] [--load L]
-    mgs baseline learn BAG... --rig CONFIG -o FILE [--channel NAME] [--from S] [--to S]
-    mgs diagnose BAG --rig CONFIG --baseline FILE [--channel NAME] [--from S] [--to S]
+    mgs baseline learn BAG... [--rig CONFIG] -o FILE [--channel NAME] [--from S] [--to S]
+    mgs diagnose BAG [--rig CONFIG] --baseline FILE [--channel NAME] [--from S] [--to S]
+
+Without --rig the description ``mgs bag import`` stored in the (first) bag is used.
 
 Exit codes as cli.py: 0 success, 2 bad input (named).
 """
@@ -27,7 +29,7 @@ def add_baseline_parser(sub) -> None:
     bs = b.add_subparsers(dest="baseline_verb", required=True)
     bl = bs.add_parser("learn", help="learn a healthy reference from healthy rig bags")
     bl.add_argument("bags", nargs="+", type=Path, metavar="BAG")
-    bl.add_argument("--rig", required=True, metavar="CONFIG")
+    bl.add_argument("--rig", metavar="CONFIG", help="rig description (default: the one stored in the bag at import)")
     bl.add_argument("-o", "--out", required=True, type=Path, metavar="FILE")
     bl.add_argument("--channel", metavar="NAME", help="vibration channel, several joined by ',', or 'all' "
                     "(default: all, one verdict over every channel)")
@@ -55,14 +57,26 @@ def _errors():
             FileNotFoundError, ValueError)
 
 
-def learn(bags: List[Path], rig_name: str, out: Path, channel: Optional[str] = None,
+def rig_of(rig_name: Optional[str], bag: Path):
+    """The rig config named, or the one ``mgs bag import`` stored in the bag."""
+    from ..bag import info
+    from ..rig_config import load_rig_config, parse_rig_config
+    from .importer import METADATA_NAME
+    if rig_name is not None:
+        return load_rig_config(rig_name)
+    text = info(bag).metadata.get(METADATA_NAME, {}).get("rig_config")
+    if not text:
+        raise ValueError(f"{Path(bag).name}: the bag stores no rig description: give --rig CONFIG")
+    return parse_rig_config(text, source=f"{Path(bag).name} (the rig config stored at import)")
+
+
+def learn(bags: List[Path], rig_name: Optional[str], out: Path, channel: Optional[str] = None,
           t_from: Optional[float] = None, t_to: Optional[float] = None, log=print):
     """``mgs baseline learn`` as a function: analyse each bag, learn, save; returns the reference."""
-    from ..rig_config import load_rig_config
     from .analysis import AnalysisParams, analyse
     from .recording import read_rig_bag
     from .reference import learn_reference
-    rig = load_rig_config(rig_name)
+    rig = rig_of(rig_name, bags[0])
     ch = channel or "all"
     if ch == "all":
         ch = ",".join(c.name for c in rig.vibration_channels)
@@ -94,12 +108,12 @@ def main_rig(a) -> int:
             learn(a.bags, a.rig, a.out, a.channel, a.t_from, a.t_to)
             return 0
         if a.verb == "diagnose":
-            if a.rig is None or a.baseline is None:
+            if a.baseline is None:
                 raise ValueError(f"{a.bag}: a rig bag is diagnosed against its own healthy reference: give "
-                                 f"--rig CONFIG and --baseline FILE (mgs baseline learn makes one)")
-            from ..rig_config import load_rig_config
+                                 f"--baseline FILE (mgs baseline learn makes one) and --rig CONFIG unless the "
+                                 f"bag stores it")
             from .reference import diagnose_rig_bag
-            diagnose_rig_bag(a.bag, load_rig_config(a.rig), a.baseline, channel=a.channel, t_from=a.t_from,
+            diagnose_rig_bag(a.bag, rig_of(a.rig, a.bag), a.baseline, channel=a.channel, t_from=a.t_from,
                              t_to=a.t_to, out_dir=a.out, figures=not a.no_figures)
             return 0
     except _errors() as exc:

@@ -271,9 +271,16 @@ LOG_PREFIXES = ("vib.nb4", "vib.er", "vib.res_")
 
 
 def scored_value(name: str, x: float) -> float:
-    """The value the reference holds for indicator ``name``: ln(x) for LOG_PREFIXES, else x."""
-    if base_name(name).startswith(LOG_PREFIXES):
+    """The value the reference holds for indicator ``name``: ln(x) for LOG_PREFIXES; for
+    the families (TWO_SIDED_PREFIXES, in dB) the cube root of the energy ratio,
+    10^(x/30): a sum of line energies is close to a scaled χ², whose cube root is close
+    to normal (Wilson & Hilferty, PNAS 17 (1931) 684), where its dB value has a long
+    lower tail (a family at the noise floor would raise two-sided false alarms); else x."""
+    b = base_name(name)
+    if b.startswith(LOG_PREFIXES):
         return math.log(x) if x > 0 else float("-inf")
+    if b.startswith(TWO_SIDED_PREFIXES):
+        return 10.0 ** (x / 30.0)
     return x
 
 
@@ -321,7 +328,8 @@ def diagnose_windows(windows: List[RigWindow], ref: RigReference, rig: RigConfig
                 continue
             mu, sd = r[k]
             x = scored_value(k, x)
-            fl = floor_db if w.units.get(k, "").startswith("dB") else 0.0
+            transformed = base_name(k).startswith(LOG_PREFIXES + TWO_SIDED_PREFIXES)
+            fl = floor_db if w.units.get(k, "").startswith("dB") and not transformed else 0.0
             rel = 0.0 if base_name(k).startswith(LOG_PREFIXES) else floor_rel * abs(mu)
             s_eff = max(sd, rel, fl) * infl
             z = (x - mu) / s_eff if s_eff > 0 else 0.0
@@ -342,8 +350,13 @@ def diagnose_windows(windows: List[RigWindow], ref: RigReference, rig: RigConfig
 
         def words(sc) -> str:
             _, z, k, x, mu, s = sc
-            ln = "ln " if base_name(k).startswith(LOG_PREFIXES) else ""
-            return f"{ln}{k} = {x:.4g} {w.units.get(k, '')} vs reference {mu:.4g} ± {s:.4g} ({z:+.1f} σ)"
+            b = base_name(k)
+            if b.startswith(LOG_PREFIXES):
+                return f"ln {k} = {x:.4g} vs reference {mu:.4g} ± {s:.4g} ({z:+.1f} σ)"
+            if b.startswith(TWO_SIDED_PREFIXES):
+                return (f"{k} = {30 * math.log10(x):.4g} dB vs reference {30 * math.log10(mu):.4g} dB "
+                        f"(cube root of the energy ratio {x:.4g} vs {mu:.4g} ± {s:.4g}: {z:+.1f} σ)")
+            return f"{k} = {x:.4g} {w.units.get(k, '')} vs reference {mu:.4g} ± {s:.4g} ({z:+.1f} σ)"
 
         if lvl == OK:
             reason = (f"all {len(scored)} fault-evidence indicators within the reference (limit {z_warn:.3g} σ: "
@@ -399,7 +412,7 @@ def diagnose_rig_bag(bag_dir: Path, rig: RigConfig, reference: Path, *, channel:
     (out / "report.json").write_text(json.dumps(report, indent=1, default=float))
     if figures:
         from ..report import write_rig_figure
-        write_rig_figure(rec, rig, ch, track, verdicts, out / "report.png")
+        write_rig_figure(rec, rig, rig.speed.channel or ch.split(",")[0], track, verdicts, out / "report.png")
     n = len(verdicts)
     flagged = counts[WARN] + counts[ERROR]
     log(f"rig bag {rec.bag} ({rig.name}, channel {ch}): {n} windows of {params.revolutions} revolutions; "
