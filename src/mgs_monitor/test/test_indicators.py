@@ -141,3 +141,31 @@ def test_hermite_crossing_exact_for_cubic():
     # θ(t) = t³ on [1, 2] is reproduced exactly by the Hermite cubic; crossing of 3.375 at 1.5
     tc = sg.hermite_crossing(1.0, 2.0, 1.0, 8.0, 3.0, 12.0, 3.375)
     assert tc == pytest.approx(1.5, abs=1e-12)
+
+
+def test_fault_evidence_of_a_once_per_revolution_amplitude_modulation():
+    """A(1 + m cos θ) sin(z θ): sidebands z ± 1 of A m/2 each, an envelope A(1 + m cos θ)."""
+    import math as _m
+
+    import numpy as _np
+
+    from mgs_monitor.indicators import fault_evidence, order_energy
+    R, n_rev, z, A, m = 4, 512, 20, 2.0, 0.4
+    th = 2 * _np.pi * _np.arange(R * n_rev) / n_rev
+    x = A * (1 + m * _np.cos(th)) * _np.sin(z * th)
+    ev = fault_evidence(x, R, [("s1", float(z))], [("in", 1.0), ("out", 0.5)], sidebands=3, harmonics=1)
+    ratio = (m * m / 2) / (1 + m * m / 2)            # sideband energy over the record's mean square
+    assert ev["vib.sbfam_s1_h1_in"][0] == _approx(10 * _m.log10(ratio), abs=1e-9)
+    assert ev["vib.sbfam_s1_h1_in"][1] == "dB"
+    assert ev["vib.env_s1_h1_in"][0] == _approx(0.0, abs=1e-6)     # all envelope energy at order 1
+    # a shaft at half the rate: its family k = 1..3 holds order 1 (k = 2), the same energy
+    assert ev["vib.env_s1_h1_out"][0] == _approx(0.0, abs=1e-6)
+    assert ev["vib.nb4_s1_h1"][0] == _approx(1.5, rel=1e-6)          # kurtosis of a cosine envelope
+    assert ev["vib.er"][0] < 1e-9                                     # all of it is regular meshing
+    spec = _np.fft.rfft(_np.cos(0.75 * th[: 4 * n_rev]))              # order 0.75 on a 4-rev grid: bin 3
+    assert order_energy(spec, 4 * n_rev, 4, 0.75) == _approx(0.5, rel=1e-9)
+
+
+def _approx(v, **kw):
+    import pytest as _pytest
+    return _pytest.approx(v, **kw)
