@@ -225,3 +225,28 @@ def test_the_cli_says_what_is_wrong_and_exits_2(tmp_path, capsys):
     assert "not a readable reference file" in capsys.readouterr().err
     assert main(["diagnose", str(h), "--rig", str(tmp_path / "bench.yaml"), "--baseline", str(tmp_path / "h.csv"),
                  "--channel", "nope"]) == 2
+
+
+@pytest.mark.parametrize("source", ["tacho", "encoder", "none"])
+def test_a_tacho_or_encoder_column_or_nothing_gives_the_same_revolutions(tmp_path, source):
+    spr, z, n = 300.0, 20, 40_000
+    k = np.arange(n)
+    theta = TWO_PI * k / spr + 0.05 * np.sin(TWO_PI * k / (37.3 * spr))
+    x = _signal(n, spr, z, seed=60)                      # the same angle law as _signal
+    tacho = (np.mod(theta, TWO_PI) < 0.3).astype(float) * 5.0   # a 5 V pulse once per revolution
+    _csv(tmp_path / "r.csv", {"acc": x, "spare": x, "acc2": x, "tacho": tacho, "enc": np.mod(theta, TWO_PI)})
+    speed = {"tacho": "{source: tacho, column: tacho}", "encoder": "{source: encoder, column: enc}",
+             "none": "{source: none, track_stage: s1}"}[source]
+    rig = _rig(tmp_path, RIG.replace("speed: {source: vibration, shaft: in, track_stage: s1}", f"speed: {speed}"))
+    import_files([tmp_path / "r.csv"], rig, tmp_path / "bag", load=5.0, log=lambda s: None)
+    rec = read_rig_bag(tmp_path / "bag")
+    assert rec.channels == (("acc", "acc2") + (("tacho",) if source == "tacho" else ("encoder",)
+                                                if source == "encoder" else ()))
+    ws, tr, _ = analyse(rec, rig)
+    assert tr.method == {"tacho": "tacho", "encoder": "encoder", "none": "vibration"}[source]
+    # the angle at every sample against the true one (origin removed)
+    err = (tr.theta - theta)[tr.valid]
+    if source == "tacho":                 # pulses at the rising edge: angle 0 there
+        err = np.mod(err + np.pi, TWO_PI) - np.pi
+    assert np.max(np.abs(err - np.median(err))) < 0.02
+    assert len(ws) >= 25

@@ -63,6 +63,13 @@ own (one stage, pinion 55 / gear 75 teeth, 3 pole pairs, channel
       nominal_hz: 30                     # nominal: the constant [Hz]; else informational
       pulses_per_rev: 1                  # tacho
       channel: a1                        # vibration: the channel tracked (default: the analysed one)
+      column: tacho                      # tacho: the pulse-train column; encoder: the angle column
+      angle_unit: rad                    # encoder column's unit (rad, deg, rev)
+
+``source: none`` (no speed signal at all) is the same as ``vibration``: the
+angle is demodulated from the tracked stage's mesh line.  A tacho or encoder
+column is imported as an extra channel (``tacho`` / ``encoder``) of the same
+frames, on the DAQ's time base.
     vibration_channels:                  # unit: a known unit, or "unknown" (never left out)
       - {name: a1, column: a1, position: "housing, direction 1", unit: unknown}
       - {name: acc_y, column: 2, position: bearing 1 y, unit: g, sensitivity: 1.0}
@@ -314,6 +321,8 @@ class SpeedSource:
     nominal_hz: Optional[float] = None
     pulses_per_rev: int = 1
     channel: str = ""              # vibration: the channel whose mesh line is tracked ("": the analysed one)
+    column: Any = None             # tacho / encoder: the file column of the pulse train / the angle
+    angle_scale: float = 1.0       # encoder: column value * angle_scale = angle [rad]
 
 
 @dataclass(frozen=True)
@@ -550,7 +559,7 @@ def _gearbox(source: str, raw: Any) -> GearboxDescription:
 
 def _speed(source: str, raw: Any, gearbox: GearboxDescription) -> SpeedSource:
     where = "speed"
-    keys = {"source", "shaft", "track_stage", "nominal_hz", "pulses_per_rev", "channel"}
+    keys = {"source", "shaft", "track_stage", "nominal_hz", "pulses_per_rev", "channel", "column", "angle_unit"}
     if not isinstance(raw, dict) or set(raw) - keys:
         raise _err(source, where, f"a mapping with keys {sorted(keys)}, got {raw!r}")
     src = raw.get("source")
@@ -561,7 +570,7 @@ def _speed(source: str, raw: Any, gearbox: GearboxDescription) -> SpeedSource:
         raise _err(source, where, f"shaft {shaft!r}: the speed signal must belong to the reference shaft "
                                   f"{gearbox.reference_shaft!r} (set gearbox.reference_shaft)")
     track = ""
-    if src == "vibration":
+    if src in ("vibration", "none"):
         mo = gearbox.mesh_orders()
         track = raw.get("track_stage", next(iter(mo), ""))
         if track not in mo:
@@ -576,7 +585,13 @@ def _speed(source: str, raw: Any, gearbox: GearboxDescription) -> SpeedSource:
     ch = raw.get("channel", "")
     if not isinstance(ch, str):
         raise _err(source, where, f"'channel' must be a vibration channel's name, got {ch!r}")
-    return SpeedSource(src, shaft, track, nominal, ppr, ch)
+    col = raw.get("column")
+    if col is not None and (isinstance(col, bool) or not isinstance(col, (str, int))):
+        raise _err(source, where, f"'column' is a column name or a 0-based index, got {col!r}")
+    au = raw.get("angle_unit", "rad")
+    if au not in UNITS["angle"]:
+        raise _err(source, where, f"angle_unit {au!r}: known {list(UNITS['angle'])}")
+    return SpeedSource(src, shaft, track, nominal, ppr, ch, col, UNITS["angle"][au])
 
 
 def _channels(source: str, key: str, raw: Any, quantity: str) -> Tuple[Channel, ...]:

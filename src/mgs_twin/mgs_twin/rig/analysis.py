@@ -30,7 +30,8 @@ import numpy as np
 
 from mgs_monitor import indicators as ind
 from mgs_monitor.signals import difference_signal, resample_to_angle, tsa
-from mgs_monitor.speed import AngleTrack, SpeedEstimateError, angle_from_nominal, angle_from_vibration
+from mgs_monitor.speed import (AngleTrack, SpeedEstimateError, angle_from_nominal, angle_from_tacho,
+                               angle_from_vibration)
 
 from ..rig_config import RigConfig
 from .recording import RecordingError, RigRecording
@@ -61,10 +62,10 @@ class RigWindow:
     units: Dict[str, str]
 
 
-def angle_track(rig: RigConfig, x: np.ndarray, fs: float) -> AngleTrack:
+def angle_track(rig: RigConfig, x: np.ndarray, fs: float, rec: Optional[RigRecording] = None) -> AngleTrack:
     """The reference shaft's angle for record x (module docstring, 1)."""
     sp = rig.speed
-    if sp.source == "vibration":
+    if sp.source in ("vibration", "none"):
         order = rig.gearbox.mesh_orders()[sp.track_stage]
         if abs(order - round(order)) > 1e-9:
             raise RecordingError(f"{rig.source}: speed.track_stage {sp.track_stage!r} has a mesh order {order:g} "
@@ -72,8 +73,30 @@ def angle_track(rig: RigConfig, x: np.ndarray, fs: float) -> AngleTrack:
         return angle_from_vibration(x, int(round(order)))
     if sp.source == "nominal":
         return angle_from_nominal(TWO_PI * sp.nominal_hz, fs, x.size)
-    raise RecordingError(f"{rig.source}: speed.source {sp.source!r}: an imported recording has no encoder or "
-                         f"tacho topic; use 'vibration' (track a mesh of known order) or 'nominal'")
+    if rec is not None and sp.source in rec.channels:
+        y = rec.channel(sp.source)
+        if sp.source == "encoder":
+            theta = np.unwrap(y * sp.angle_scale)
+            if theta[-1] < theta[0]:
+                theta = -theta
+            if np.any(np.diff(theta) <= 0):
+                raise RecordingError(f"{rec.bag}: the encoder angle is not increasing (a reversal or a "
+                                     f"stuck encoder): not analysed")
+            spr = TWO_PI * (theta.size - 1) / (theta[-1] - theta[0])
+            return AngleTrack(theta, spr, "encoder", float("nan"), np.ones(theta.size, dtype=bool),
+                              f"angle from the encoder channel ({theta.size} samples)")
+        return angle_from_tacho(tacho_pulses(y), y.size, sp.pulses_per_rev)
+    raise RecordingError(f"{rig.source}: speed.source {sp.source!r}: the recording has no {sp.source} channel "
+                         f"(give speed.column at import), or use 'vibration' (track a mesh of known order) or "
+                         f"'nominal'")
+
+
+def tacho_pulses(y: np.ndarray) -> np.ndarray:
+    """Rising crossings of the mid level of a pulse train, at fractional sample
+    positions (linear interpolation between the two samples) [samples]."""
+    mid = 0.5 * (float(np.min(y)) + float(np.max(y)))
+    i = np.flatnonzero((y[:-1] < mid) & (y[1:] >= mid))
+    return i + (mid - y[i]) / (y[i + 1] - y[i])
 
 
 def channels_of(rig: RigConfig, channel: Optional[str]) -> List[str]:
@@ -109,7 +132,7 @@ def analyse(rec: RigRecording, rig: RigConfig, channel: Optional[str] = None,
     units_ch = [rec.units[rec.channels.index(c)] for c in chs]
     tracked = rig.speed.channel or chs[0]
     try:
-        track = angle_track(rig, rec.channel(tracked), rec.fs)
+        track = angle_track(rig, rec.channel(tracked), rec.fs, rec)
     except SpeedEstimateError as exc:
         raise RecordingError(f"{rec.bag}: channel {tracked}: {exc}") from None
     notes = [f"channel {tracked}: {track.note}"] + rig.gearbox.unknown()

@@ -147,9 +147,22 @@ def read_daq_file(path: Path) -> Tuple[Dict[str, np.ndarray], Optional[float]]:
     raise ImportError_(f"{path.name}: unknown format (import reads .csv, .csv.gz, .txt, .wav, .mat)")
 
 
+def speed_channel(rig: RigConfig) -> Optional[str]:
+    """The extra channel a tacho / encoder column is imported as, or None."""
+    sp = rig.speed
+    return sp.source if sp.source in ("tacho", "encoder") and sp.column is not None else None
+
+
 def _channel_data(path: Path, cols: Dict[str, np.ndarray], rig: RigConfig) -> np.ndarray:
     out = []
-    for c in rig.vibration_channels:
+    extra = speed_channel(rig)
+    if extra is not None:
+        from ..rig_config import Channel
+        chans = list(rig.vibration_channels) + [Channel(extra, rig.speed.column, "speed signal",
+                                                        "V" if extra == "tacho" else "rad", 1.0)]
+    else:
+        chans = list(rig.vibration_channels)
+    for c in chans:
         key = str(c.column)
         if key not in cols:
             named = sorted(k for k in cols if not k.isdigit())
@@ -213,6 +226,10 @@ def import_files(files: Sequence[Path], rig: RigConfig, bag_dir: Path, *, sample
                            f"and --sample-rate is not given")
     units = tuple(c.unit for c in rig.vibration_channels)
     names = tuple(c.name for c in rig.vibration_channels)
+    extra = speed_channel(rig)
+    if extra is not None:
+        units += ("V" if extra == "tacho" else "raw",)
+        names += (extra,)
     n_frame = rig.recording.frame_samples
     load_codec = Codec([("data", "f64")])
     w = BagWriter(bag_dir)
