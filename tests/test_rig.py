@@ -223,8 +223,13 @@ def test_the_cli_says_what_is_wrong_and_exits_2(tmp_path, capsys):
     assert "rig configuration nosuchrig not found" in capsys.readouterr().err
     assert main(["diagnose", str(h), "--rig", str(tmp_path / "bench.yaml"), "--baseline", str(tmp_path / "h.csv")]) == 2
     assert "not a readable reference file" in capsys.readouterr().err
-    assert main(["diagnose", str(h), "--rig", str(tmp_path / "bench.yaml"), "--baseline", str(tmp_path / "h.csv"),
-                 "--channel", "nope"]) == 2
+    ref = tmp_path / "ref.json"
+    assert main(["baseline", "learn", str(h), "-o", str(ref), "--channel", "acc"]) == 0
+    capsys.readouterr()
+    assert main(["diagnose", str(h), "--baseline", str(ref), "--channel", "nope"]) == 2
+    assert "no vibration channel 'nope'; the rig configures ['acc', 'acc2']" in capsys.readouterr().err
+    assert main(["diagnose", str(h), "--baseline", str(ref), "--channel", "acc2"]) == 2
+    assert "the reference is of channel 'acc', not 'acc2'" in capsys.readouterr().err
 
 
 @pytest.mark.parametrize("source", ["tacho", "encoder", "none"])

@@ -31,12 +31,16 @@ The decision (gear mesh)
 ------------------------
 Only the fault-evidence indicators (indicators.FAULT_PREFIXES: sideband
 families, envelope families, NB4, energy ratio, residual statistics) decide
-the gear-mesh level (diagnosis.diagnose: one-sided scores, Šidák-corrected
-limits over the indicators scored); the levels (``vib.rms``, ``vib.peak``,
+the gear-mesh level; the levels (``vib.rms``, ``vib.peak``,
 ``vib.mesh{h}_energy``, kurtosis, FM0/FM4/M6A/M8A) are scored and reported
-beside it but never decide.  The suspect is named from the strongest fault
-indicator: its stage (a mesh) and its shaft (the gear on that shaft).
-Severity is not calibrated on a rig (no crack estimate).
+beside it but never decide.  The families are scored two-sided on the cube
+root of their energy ratio, the moment ratios one-sided on ln(x)
+(:func:`scored_value`); the limits are Student-t prediction limits for a
+reference of n windows with the Šidák correction over the scores
+(:func:`score_limit`, :func:`diagnose_windows`).  The suspect is named from
+the strongest fault indicator: its channel, its stage (a mesh) and its shaft
+(the gear on that shaft).  Severity is not calibrated on a rig (no crack
+estimate).
 """
 from __future__ import annotations
 
@@ -385,6 +389,8 @@ def diagnose_rig_bag(bag_dir: Path, rig: RigConfig, reference: Path, *, channel:
     from ..api import software_version
     ref = RigReference.load(reference)
     ch = channel or ref.doc["channel"]
+    from .analysis import channels_of
+    channels_of(rig, ch)                          # every channel named in the config (else: which is not)
     ref.check_rig(rig, ch, params)
     if ch == "all":
         ch = ",".join(c.name for c in rig.vibration_channels)
