@@ -94,6 +94,40 @@ def run_load(data: Path, load: int, work: Path, channel: str = "all", sample_rat
                       rb["windows"][0]["limit_warn"])
 
 
+def run_held_out(data: Path, held: int, work: Path, loads: Sequence[int] = LOADS, channel: str = "all",
+                 sample_rate: Optional[float] = None, rig_name: str = "spectraquest") -> Dict[str, int]:
+    """Between operating points: a reference from the first 60 % of the healthy files at
+    the other loads (interpolated in load, its spread with the leave-one-out error),
+    the held-out load's healthy last 40 % and its broken-tooth file diagnosed."""
+    from mgs_twin.rig.analysis import AnalysisParams, analyse, channels_of
+    from mgs_twin.rig.importer import import_files
+    from mgs_twin.rig.recording import read_rig_bag
+    from mgs_twin.rig.reference import diagnose_windows, learn_reference
+    from mgs_twin.rig_config import load_rig_config
+    rig = load_rig_config(rig_name)
+    chs = ",".join(channels_of(rig, channel))
+    runs = []
+    for L in loads:
+        for kind in ("h", "b"):
+            bag = work / f"{kind}{L}"
+            if not bag.exists():
+                import_files([data / f"{kind}30hz{L}.csv.gz"], rig, bag, sample_rate=sample_rate, load=float(L),
+                             log=lambda s: None)
+        if L != held:
+            rec = read_rig_bag(work / f"h{L}")
+            runs.append((f"h{L}", analyse(rec, rig, chs, AnalysisParams(), None, TRAIN_SHARE * rec.duration_s)[0]))
+    ref = learn_reference(runs, rig, chs, load_unit="%")
+    out = {}
+    for kind in ("h", "b"):
+        rec = read_rig_bag(work / f"{kind}{held}")
+        ws = analyse(rec, rig, chs, AnalysisParams(), TRAIN_SHARE * rec.duration_s if kind == "h" else None)[0]
+        v = diagnose_windows(ws, ref, rig)
+        out[kind + "_windows"] = len(v)
+        out[kind + "_flagged"] = sum(x.level in ("WARN", "ERROR") for x in v)
+        out[kind + "_unknown"] = sum(x.level == "UNKNOWN" for x in v)
+    return out
+
+
 def roc(healthy: Sequence[float], broken: Sequence[float]) -> np.ndarray:
     """(threshold [σ], false-alarm rate, detection rate) rows, thresholds at every score."""
     h, b = np.asarray(healthy, float), np.asarray(broken, float)
@@ -184,9 +218,21 @@ def main(argv: Optional[List[str]] = None) -> int:
                 + f" | {100 * fa:.1f} / {100 * det:.1f} |")
             if not first:
                 first = results
+        held_lines = []
+        hw = Path(tmp) / "held_out"
+        hw.mkdir()
+        for held in a.loads[1:-1]:
+            o = run_held_out(a.data, held, hw, a.loads, a.channel[0], a.sample_rate)
+            line = (f"held-out load {held} % (reference from the other loads, interpolated): healthy last 40 %: "
+                    f"{o['h_flagged']}/{o['h_windows']} false alarms, {o['h_unknown']} UNKNOWN; broken tooth: "
+                    f"{o['b_flagged']}/{o['b_windows']} detected")
+            print(f"channel {a.channel[0]}, {line}", flush=True)
+            held_lines.append(f"- {line}")
     if a.roc:
         cmd = "python studies/real_gearbox.py " + " ".join(argv if argv is not None else sys.argv[1:])
-        extra = ["", "Per channel spec (false-alarm % / detected %, same procedure; 'all' is one verdict over "
+        extra = ["", f"Between operating points (channel {a.channel[0]}; the reference interpolated in load, "
+                 "its spread with the leave-one-out interpolation error):", ""] + held_lines + [
+                 "", "Per channel spec (false-alarm % / detected %, same procedure; 'all' is one verdict over "
                  "the four channels; the angle track is from channel a1's mesh line, speed.channel of the "
                  "rig config):", "",
                  "| channel | " + " | ".join(f"load {x} %" for x in a.loads) + " | all loads |",
