@@ -65,11 +65,6 @@ own (one stage, pinion 55 / gear 75 teeth, 3 pole pairs, channel
       channel: a1                        # vibration: the channel tracked (default: the analysed one)
       column: tacho                      # tacho: the pulse-train column; encoder: the angle column
       angle_unit: rad                    # encoder column's unit (rad, deg, rev)
-
-``source: none`` (no speed signal at all) is the same as ``vibration``: the
-angle is demodulated from the tracked stage's mesh line.  A tacho or encoder
-column is imported as an extra channel (``tacho`` / ``encoder``) of the same
-frames, on the DAQ's time base.
     vibration_channels:                  # unit: a known unit, or "unknown" (never left out)
       - {name: a1, column: a1, position: "housing, direction 1", unit: unknown}
       - {name: acc_y, column: 2, position: bearing 1 y, unit: g, sensitivity: 1.0}
@@ -77,7 +72,7 @@ frames, on the DAQ's time base.
       - {name: i_a, column: ia, unit: A}
     motor: {pole_pairs: 3}
     recording:                           # how `mgs bag import` reads a DAQ file
-      sample_rate: 5000                  # [Hz], or null; the file's own rate wins (WAV)
+      sample_rate: 5000                  # [Hz], or null; a file's own rate (WAV, .mat) wins
       sample_rate_source: "quoted by third parties, unconfirmed"
       load_unit: "%"                     # the unit of `--load` (the operating point)
       frame_samples: 1000                # samples per VibrationFrame message
@@ -87,6 +82,14 @@ channel index); ``sensitivity`` multiplies the raw value into ``unit``.  A
 config with a ``recording`` section needs no live ``signals``.  A stage whose
 teeth are unknown has no mesh order, and a shaft behind it no order: their
 indicators are not computed (and the report says so), nothing is guessed.
+``source: none`` (no speed signal at all) is the same as ``vibration``: the
+angle is demodulated from the tracked stage's mesh line.  A tacho or encoder
+column is imported as an extra channel (``tacho`` / ``encoder``) of the same
+frames, on the DAQ's time base.  ``--sample-rate`` must agree with a file's
+own rate.  Bearings (``Bearing.orders``: BPFO, BPFI, FTF, BSF) and current
+channels are described and part of the geometry a reference is tied to, but
+not yet analysed on a rig's recording (no bearing-fault indicators; current
+channels are not imported).
 """
 from __future__ import annotations
 
@@ -210,6 +213,8 @@ class RigConfig:
                 "reference_shaft": g.reference_shaft, "shafts": list(g.shafts),
                 "stages": [[st.name, st.driver, st.driven, st.driver_teeth, st.driven_teeth] for st in g.stages],
                 "channels": [[c.name, c.unit, c.position] for c in self.vibration_channels],
+                "bearings": [[b.name, b.shaft, b.rollers, b.roller_diameter_mm, b.pitch_diameter_mm,
+                              b.contact_angle_deg] for b in g.bearings],
                 "pole_pairs": self.pole_pairs}
 
     def monitor_params(self, **overrides):
