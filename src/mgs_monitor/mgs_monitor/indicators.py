@@ -25,7 +25,7 @@ __all__ = [
     "rms", "peak", "crest_factor", "kurtosis", "normalized_moment",
     "fm0", "fm4", "m6a", "m8a", "NA4Baseline",
     "sideband_energy_ratio", "sideband_level_db", "line_energy",
-    "order_energy", "energy_ratio", "envelope", "fault_evidence", "FAULT_PREFIXES",
+    "order_energy", "energy_ratio", "envelope", "band_envelope", "fault_evidence", "FAULT_PREFIXES",
 ]
 
 #: Name prefixes of the fault-evidence indicators (what a damaged tooth does), as
@@ -240,6 +240,21 @@ def envelope(spec: np.ndarray, n: int, lo_bin: int, hi_bin: int) -> np.ndarray:
     return np.abs(np.fft.ifft(full))
 
 
+def band_envelope(spec: np.ndarray, lo_bin: int, hi_bin: int) -> np.ndarray:
+    """|analytic signal| of the band [lo_bin, hi_bin) of an rfft ``spec``, shifted to
+    base band and sampled at m points over the same record (m the power of two
+    >= 2 × the band's bins, >= 8): the magnitude of an analytic signal does not
+    change when the band is shifted in frequency, so this is the envelope of
+    :func:`envelope` at a lower rate, up to the scale n/m (ratios of its energies
+    are unchanged), for a fraction of the cost.  Shape (m,)."""
+    lo, hi = max(lo_bin, 1), min(hi_bin, spec.size)
+    band = spec[lo:hi]
+    m = 1 << max(3, int(math.ceil(math.log2(max(2 * band.size, 1)))))
+    full = np.zeros(m, dtype=complex)
+    full[:band.size] = 2.0 * band
+    return np.abs(np.fft.ifft(full))
+
+
 def fault_evidence(x_ang: np.ndarray, n_revs: int, meshes: Sequence[Tuple[str, float]],
                    shafts: Sequence[Tuple[str, float]], sidebands: int, harmonics: int,
                    shaft_orders: int = 2) -> Dict[str, Tuple[float, str]]:
@@ -286,7 +301,8 @@ def fault_evidence(x_ang: np.ndarray, n_revs: int, meshes: Sequence[Tuple[str, f
             if (c + sidebands * max((o for _, o in shafts), default=1.0)) * R >= spec.size - 1:
                 continue
             half = 0.5 * z
-            env = envelope(spec, n, int(round((c - half) * R)), int(round((c + half) * R)))
+            env = band_envelope(spec, int(round((c - half) * R)), int(round((c + half) * R)))
+            m = env.size
             espec = np.fft.rfft(env)
             ems = float(np.mean((env - env.mean()) ** 2))
             for sname, o in shafts:
@@ -294,7 +310,7 @@ def fault_evidence(x_ang: np.ndarray, n_revs: int, meshes: Sequence[Tuple[str, f
                         for k in range(1, sidebands + 1) if c - k * o > 0)
                 out[f"vib.sbfam_{mname}_h{h}_{sname}"] = (10.0 * math.log10(max(e / ms, 1e-30)), db)
                 if ems > 0:
-                    ee = sum(order_energy(espec, n, R, k * o) for k in range(1, sidebands + 1))
+                    ee = sum(order_energy(espec, m, R, k * o) for k in range(1, sidebands + 1))
                     out[f"vib.env_{mname}_h{h}_{sname}"] = (10.0 * math.log10(max(ee / ems, 1e-30)), db)
             tenv = envelope(tspec, n_rev, int(round(c - half)), int(round(c + half)))
             out[f"vib.nb4_{mname}_h{h}"] = (kurtosis(tenv), "1")
