@@ -255,3 +255,22 @@ def test_a_tacho_or_encoder_column_or_nothing_gives_the_same_revolutions(tmp_pat
         err = np.mod(err + np.pi, TWO_PI) - np.pi
     assert np.max(np.abs(err - np.median(err))) < 0.02
     assert len(ws) >= 25
+
+
+def test_a_time_column_gives_the_rate_and_a_contradicting_one_is_refused(tmp_path):
+    x = _signal(20_000, 300.0, 20, seed=70)
+    t = np.arange(x.size) / 8000.0
+    _csv(tmp_path / "t.csv", {"t": t, "acc": x, "acc2": x})
+    no_rate = RIG.replace("recording: {sample_rate: 10000,", "recording: {time_column: t,")
+    rep = import_files([tmp_path / "t.csv"], _rig(tmp_path, no_rate), tmp_path / "ok", log=lambda s: None)
+    assert rep.sample_rate == pytest.approx(8000.0, rel=1e-6) and rep.sample_rate_source == "the file"
+    # the config says 10 kHz, the stamps 8 kHz: refused, naming both
+    both = RIG.replace("recording: {sample_rate: 10000,", "recording: {time_column: t, sample_rate: 10000,")
+    with pytest.raises(ImportError_, match=r"time column \('t'\) says 8000 Hz, bench.yaml says recording.sample_rate "
+                                           r"10000 Hz: the sample rate contradicts the stamps"):
+        import_files([tmp_path / "t.csv"], _rig(tmp_path, both), tmp_path / "bad", log=lambda s: None)
+    t2 = t.copy()
+    t2[5000:] += 0.01                                   # a 10 ms gap in the stamps
+    _csv(tmp_path / "gap.csv", {"t": t2, "acc": x, "acc2": x})
+    with pytest.raises(ImportError_, match=r"gap.csv: time column 't' departs from a uniform [0-9.]+ Hz grid by .* s at row \d+ \(more than half a sample\)"):
+        import_files([tmp_path / "gap.csv"], _rig(tmp_path, no_rate), tmp_path / "bad2", log=lambda s: None)

@@ -76,6 +76,7 @@ own (one stage, pinion 55 / gear 75 teeth, 3 pole pairs, channel
       sample_rate_source: "quoted by third parties, unconfirmed"
       load_unit: "%"                     # the unit of `--load` (the operating point)
       frame_samples: 1000                # samples per VibrationFrame message
+      time_column: t                     # optional: sample times [s]; the file's own rate, must be uniform
 
 ``column`` names a CSV header (or a 0-based index; a .mat variable; a WAV
 channel index); ``sensitivity`` multiplies the raw value into ``unit``.  A
@@ -349,6 +350,7 @@ class RecordingFormat:
     sample_rate_source: str = ""
     load_unit: str = ""
     frame_samples: int = 1000
+    time_column: Any = None   # a column of sample times [s]: the file's own rate, checked against the others
 
 
 TWIN_GEARBOX = GearboxDescription("pinion", ("pinion", "gear"),
@@ -633,13 +635,16 @@ def _channels(source: str, key: str, raw: Any, quantity: str) -> Tuple[Channel, 
 
 def _recording(source: str, raw: Any) -> RecordingFormat:
     where = "recording"
-    keys = {"sample_rate", "sample_rate_source", "load_unit", "frame_samples"}
+    keys = {"sample_rate", "sample_rate_source", "load_unit", "frame_samples", "time_column"}
     if not isinstance(raw, dict) or set(raw) - keys:
         raise _err(source, where, f"a mapping with keys {sorted(keys)}, got {raw!r}")
     fs = raw.get("sample_rate")
     fs = None if fs is None else _number(source, where, "sample_rate", fs)
+    tc = raw.get("time_column")
+    if tc is not None and (isinstance(tc, bool) or not isinstance(tc, (str, int))):
+        raise _err(source, where, f"'time_column' is a column name or a 0-based index, got {tc!r}")
     return RecordingFormat(fs, str(raw.get("sample_rate_source", "")), str(raw.get("load_unit", "")),
-                           _int(source, where, "frame_samples", raw.get("frame_samples", 1000), 16))
+                           _int(source, where, "frame_samples", raw.get("frame_samples", 1000), 16), tc)
 
 
 def load_rig_config(path_or_name: Optional[str | Path] = None) -> RigConfig:

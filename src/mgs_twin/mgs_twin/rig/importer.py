@@ -179,6 +179,30 @@ def _channel_data(path: Path, cols: Dict[str, np.ndarray], rig: RigConfig) -> np
     return np.vstack(out)
 
 
+def _rate_from_times(path: Path, cols: Dict[str, np.ndarray], column, fs_file: Optional[float]) -> float:
+    """The sample rate of a time column [s]: the slope of a straight line through the
+    stamps (least squares, so the column's print precision does not matter); every
+    stamp must lie within half a sample of that uniform grid, and the rate must equal
+    the file's own stated rate if it has one (else an error naming both)."""
+    key = str(column)
+    if key not in cols:
+        raise ImportError_(f"{path.name}: recording.time_column {column!r} is not a column of the file")
+    t = cols[key]
+    if t.size < 2 or not np.all(np.diff(t) > 0):
+        raise ImportError_(f"{path.name}: time column {column!r} is not strictly increasing")
+    i = np.arange(t.size, dtype=float)
+    slope, icpt = np.polyfit(i, t, 1)
+    res = t - (icpt + slope * i)
+    j = int(np.argmax(np.abs(res)))
+    if abs(res[j]) > 0.5 * slope:
+        raise ImportError_(f"{path.name}: time column {column!r} departs from a uniform {1 / slope:.6g} Hz grid by "
+                           f"{res[j]:+.6g} s at row {j + 1} (more than half a sample): a gap or a rate change")
+    fs = 1.0 / slope
+    if fs_file is not None and abs(fs - fs_file) > 1e-3 * fs_file:
+        raise ImportError_(f"{path.name}: the time column says {fs:.6g} Hz, the file says {fs_file:.6g} Hz")
+    return fs
+
+
 def import_files(files: Sequence[Path], rig: RigConfig, bag_dir: Path, *, sample_rate: Optional[float] = None,
                  load: Optional[float] = None, log=print) -> ImportReport:
     """Import DAQ ``files`` of ``rig`` into a new bag at ``bag_dir`` (module docstring).
@@ -204,6 +228,9 @@ def import_files(files: Sequence[Path], rig: RigConfig, bag_dir: Path, *, sample
     blocks, rates = [], []
     for f in files:
         cols, fs_file = read_daq_file(Path(f))
+        tc = rig.recording.time_column
+        if tc is not None:
+            fs_file = _rate_from_times(Path(f), cols, tc, fs_file)
         if sample_rate is not None and fs_file is not None and abs(fs_file - sample_rate) > 1e-9 * sample_rate:
             raise ImportError_(f"{Path(f).name}: the file says {fs_file:g} Hz, --sample-rate says "
                                f"{sample_rate:g} Hz: the sample rate contradicts the file")
@@ -217,6 +244,11 @@ def import_files(files: Sequence[Path], rig: RigConfig, bag_dir: Path, *, sample
             raise ImportError_(f"the files have different sample rates {sorted(own)} (or some have none): "
                                f"import them into separate bags")
         fs, fs_src = own.pop(), "the file"
+        cfg = rig.recording.sample_rate
+        if rig.recording.time_column is not None and cfg is not None and abs(fs - cfg) > 1e-3 * cfg:
+            raise ImportError_(f"the time column ({rig.recording.time_column!r}) says {fs:.6g} Hz, {rig.source} "
+                               f"says recording.sample_rate {cfg:g} Hz: the sample rate contradicts the stamps "
+                               f"(fix the config, or give --sample-rate to state which is right)")
     elif rig.recording.sample_rate is not None:
         fs, fs_src = rig.recording.sample_rate, (f"{rig.source} (recording.sample_rate"
                                                  + (f": {rig.recording.sample_rate_source}" if
