@@ -274,3 +274,24 @@ def test_a_time_column_gives_the_rate_and_a_contradicting_one_is_refused(tmp_pat
     _csv(tmp_path / "gap.csv", {"t": t2, "acc": x, "acc2": x})
     with pytest.raises(ImportError_, match=r"gap.csv: time column 't' departs from a uniform [0-9.]+ Hz grid by .* s at row \d+ \(more than half a sample\)"):
         import_files([tmp_path / "gap.csv"], _rig(tmp_path, no_rate), tmp_path / "bad2", log=lambda s: None)
+
+
+def test_between_learned_loads_the_spread_carries_the_interpolation_error(tmp_path):
+    from mgs_twin.rig.analysis import RigWindow
+    rig = _rig(tmp_path)
+    rng = np.random.default_rng(80)
+
+    def run(load, mean):          # 20 windows of one indicator, window-to-window sd 0.1
+        return [RigWindow(0.0, 1.0, 100.0, load, {"vib.er": float(v)}, {"vib.er": "1"})
+                for v in mean + 0.1 * rng.standard_normal(20)]
+    # the indicator bends with load: 1, 2, 5 at loads 0, 5, 10
+    ref = learn_reference([("a", run(0.0, 1.0)), ("b", run(5.0, 2.0)), ("c", run(10.0, 5.0))], rig, "acc",
+                          load_unit="N*m")
+    pts = {p["load"]: p["indicators"]["vib.er"] for p in ref.points}
+    assert pts[5.0]["std_op"] == pytest.approx(abs(pts[5.0]["mean"] - 0.5 * (pts[0.0]["mean"] + pts[10.0]["mean"])))
+    at_node, _ = ref.at(100.0, 5.0)
+    mid, note = ref.at(100.0, 7.5)
+    assert at_node["vib.er"][1] == pytest.approx(math.hypot(pts[5.0]["std_window"], pts[5.0]["std_run"]))
+    assert mid["vib.er"][0] == pytest.approx(0.5 * (pts[5.0]["mean"] + pts[10.0]["mean"]))
+    assert mid["vib.er"][1] > 5 * at_node["vib.er"][1]          # the bend (~1) dominates the 0.1 scatter
+    assert "interpolated between loads 5 and 10 N*m" in note

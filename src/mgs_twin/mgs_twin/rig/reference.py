@@ -16,8 +16,12 @@ and over the operating points, ``std_op``: the leave-one-out error of
 linear interpolation in load at each point (with >= 3 points; with 2 the
 half difference of the two; with 1 none).  At a diagnosed window's
 operating point the reference is the linear interpolation in load between
-the learned points, with σ² = std_window² + std_run² + std_op²
-(interpolated), and σ floored by the diagnosis's own floors.
+the two learned points around it (weight w of the upper one), with
+σ² = s_wr² + (4 w (1 − w) s_op)², s_wr the interpolated
+sqrt(std_window² + std_run²) and s_op the interpolated std_op: the
+error of a linear interpolation is nil at the learned points and largest
+midway (``sigma`` in the file is the whole sum, for reading), and σ is
+floored by the diagnosis's own floors.
 
 The file (JSON) records the rig's geometry (``RigConfig.geometry``: shafts,
 stages and tooth counts, channels with units and positions), the channel,
@@ -149,11 +153,17 @@ class RigReference:
                 continue
             ia, ib = a["indicators"][k], b["indicators"][k]
             mu = (1 - w) * ia["mean"] + w * ib["mean"]
-            sig = (1 - w) * ia["sigma"] + w * ib["sigma"]
-            ref[k] = (mu, sig)
+            s_wr = (1 - w) * _s_wr(ia) + w * _s_wr(ib)
+            s_op = 4.0 * w * (1.0 - w) * ((1 - w) * ia["std_op"] + w * ib["std_op"])
+            ref[k] = (mu, math.hypot(s_wr, s_op))
         note = (f"rig reference at load {load:g} {unit}" if len(pts) == 1 or w in (0.0, 1.0) else
                 f"rig reference interpolated between loads {a['load']:g} and {b['load']:g} {unit}")
         return ref, note
+
+
+def _s_wr(v: Mapping[str, float]) -> float:
+    """Window-to-window and run-to-run spread of one point's indicator."""
+    return math.hypot(v["std_window"], v["std_run"])
 
 
 def _params_doc(p: AnalysisParams) -> Dict[str, int]:
