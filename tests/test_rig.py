@@ -295,3 +295,10 @@ def test_between_learned_loads_the_spread_carries_the_interpolation_error(tmp_pa
     assert mid["vib.er"][0] == pytest.approx(0.5 * (pts[5.0]["mean"] + pts[10.0]["mean"]))
     assert mid["vib.er"][1] > 5 * at_node["vib.er"][1]          # the bend (~1) dominates the 0.1 scatter
     assert "interpolated between loads 5 and 10 N*m" in note
+
+
+def test_the_twin_path_points_a_rig_bag_to_the_rig_path(tmp_path):
+    from mgs_twin.api import diagnose_bag
+    h = _bag(tmp_path, _rig(tmp_path), "h", seed=90, n=20_000)
+    with pytest.raises(ValueError, match=r"a rig's recording \(mgs bag import\): .*--baseline FILE"):
+        diagnose_bag(h, log=lambda s: None)

@@ -224,6 +224,11 @@ def diagnose_bag(bag_dir: Path, out_dir: Optional[Path] = None, figures: bool = 
 
     bag_dir = Path(bag_dir)
     bi = info(bag_dir)
+    from .rig.importer import METADATA_NAME, VIBRATION_TOPIC
+    if VIBRATION_TOPIC in bi.topics or METADATA_NAME in bi.metadata:
+        raise ValueError(f"{bag_dir}: a rig's recording (mgs bag import): diagnose it against the rig's own "
+                         f"healthy reference: mgs diagnose BAG --baseline FILE [--rig CONFIG] "
+                         f"(mgs_twin.rig.reference.diagnose_rig_bag)")
     ns_topics = {}
     for t in bi.topics.values():
         for p in MONITOR_PORTS:
