@@ -257,7 +257,7 @@ def band_envelope(spec: np.ndarray, lo_bin: int, hi_bin: int) -> np.ndarray:
 
 def fault_evidence(x_ang: np.ndarray, n_revs: int, meshes: Sequence[Tuple[str, float]],
                    shafts: Sequence[Tuple[str, float]], sidebands: int, harmonics: int,
-                   shaft_orders: int = 2) -> Dict[str, Tuple[float, str]]:
+                   shaft_orders: int = 2, spec: np.ndarray = None) -> Dict[str, Tuple[float, str]]:
     """What a damaged tooth does, per mesh and per suspect shaft (pure).
 
     ``x_ang`` is an angle-domain record of the reference shaft over n_revs
@@ -276,7 +276,7 @@ def fault_evidence(x_ang: np.ndarray, n_revs: int, meshes: Sequence[Tuple[str, f
         broken tooth can raise or lower).
     ``vib.env_{mesh}_h{h}_{shaft}``  envelope of the band h z ± z/2 (Hilbert):
         Σ_{k=1}^{S} E_env(k o_s) over the envelope's mean square [dB].
-    ``vib.nb4_{mesh}_h{h}``  kurtosis of that envelope computed on the TSA
+    ``vib.nb4_{mesh}_h{h}``  kurtosis of that envelope computed on the TSA (at base band)
         (NB4 of Zakrajsek 1993 with the record's own variance, M = 1) [1].
     ``vib.er``  energy ratio of the TSA (:func:`energy_ratio`) [1].
     ``vib.res_rms``  RMS(residual)/RMS(TSA) [1], ``vib.res_kurt`` kurtosis of the
@@ -286,7 +286,8 @@ def fault_evidence(x_ang: np.ndarray, n_revs: int, meshes: Sequence[Tuple[str, f
     x = np.asarray(x_ang, dtype=float)
     n = x.size
     R = int(n_revs)
-    spec = np.fft.rfft(x)
+    if spec is None:                  # the caller's rfft of x_ang, when it has one
+        spec = np.fft.rfft(x)
     ms = float(np.mean((x - x.mean()) ** 2))
     out: Dict[str, Tuple[float, str]] = {}
     if not ms > 0:
@@ -312,7 +313,7 @@ def fault_evidence(x_ang: np.ndarray, n_revs: int, meshes: Sequence[Tuple[str, f
                 if ems > 0:
                     ee = sum(order_energy(espec, m, R, k * o) for k in range(1, sidebands + 1))
                     out[f"vib.env_{mname}_h{h}_{sname}"] = (10.0 * math.log10(max(ee / ems, 1e-30)), db)
-            tenv = envelope(tspec, n_rev, int(round(c - half)), int(round(c + half)))
+            tenv = band_envelope(tspec, int(round(c - half)), int(round(c + half)))
             out[f"vib.nb4_{mname}_h{h}"] = (kurtosis(tenv), "1")
     mesh_int = [int(round(z)) for _, z in meshes if abs(z - round(z)) < 1e-9]
     out["vib.er"] = (energy_ratio(avg, mesh_int, harmonics, shaft_orders), "1")

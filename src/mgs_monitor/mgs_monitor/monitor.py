@@ -646,7 +646,7 @@ class ConditionMonitor:
             vals["vib." + name], units["vib." + name] = v, "1"
         vals["vib.tsa_rms"], units["vib.tsa_rms"] = ind.rms(avg), u
         for name, (v, unit) in ind.fault_evidence(xa, R, p.mesh_orders, p.shaft_orders, S, H,
-                                                  p.residual_shaft_orders).items():
+                                                  p.residual_shaft_orders, spec).items():
             vals[name], units[name] = v, unit
         if p.keep_spectra:
             amp = 2.0 * np.abs(spec) / n

@@ -198,7 +198,7 @@ def _indicators(x, th, b, n_rev, unit, meshes, shafts, p: AnalysisParams, margin
             vals[f"vib.mesh{h}_energy"] = 10 * math.log10(max(e / ms, 1e-30))
             units[f"vib.mesh{h}_energy"] = "dB re mean square"
     for name, (v, u) in ind.fault_evidence(xa, R, meshes, shafts, p.sidebands, p.harmonics,
-                                           p.residual_shaft_orders).items():
+                                           p.residual_shaft_orders, np.fft.rfft(xa)).items():
         vals[name], units[name] = v, u
     vals = {k: v for k, v in vals.items() if math.isfinite(v)}
     return vals, units
