@@ -29,7 +29,7 @@ import math
 from pathlib import Path
 from typing import Any, Dict, Mapping, Optional
 
-import yaml
+from .guard.inputs import load_yaml, number_hint, read_text_file, short_repr
 
 PARTICIPANTS = ("controller", "motor", "gearbox")
 
@@ -46,13 +46,13 @@ def _optional_types() -> Dict[str, type]:
 def apply_overrides(params: Any, overrides: Mapping[str, Any], where: str) -> Any:
     """A copy of dataclass ``params`` with ``overrides`` applied recursively."""
     if not isinstance(overrides, Mapping):
-        raise ParameterError(f"{where}: expected a mapping of fields, got {overrides!r}")
+        raise ParameterError(f"{where}: expected a mapping of fields, got {short_repr(overrides)}")
     fields = {f.name: f for f in dataclasses.fields(params)}
     changes: Dict[str, Any] = {}
     for key, value in overrides.items():
         path = f"{where}.{key}"
         if key not in fields:
-            raise ParameterError(f"{path}: unknown field; fields of {type(params).__name__}: {sorted(fields)}")
+            raise ParameterError(f"{where}.{key if isinstance(key, str) else short_repr(key)}: unknown field; fields of {type(params).__name__}: {sorted(fields)}")
         current = getattr(params, key)
         f = fields[key]
         if dataclasses.is_dataclass(current):
@@ -71,11 +71,13 @@ def _check_value(path: str, current: Any, value: Any, f: dataclasses.Field) -> A
     unit = f.metadata.get("unit", "")
     if isinstance(current, bool):
         if not isinstance(value, bool):
-            raise ParameterError(f"{path}: must be true or false, got {value!r}")
+            raise ParameterError(f"{path}: must be true or false, got {short_repr(value)}")
         return value
     if isinstance(current, (int, float)) or (current is None and isinstance(value, (int, float))):
         if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise ParameterError(f"{path}: must be a number in [{unit}], got {value!r}")
+            raise ParameterError(f"{path}: must be a number in [{unit}], got {short_repr(value)}{number_hint(value)}")
+        if abs(value) > 1e300:
+            raise ParameterError(f"{path}: out of range, got {short_repr(value)}")
         if isinstance(current, int) and not isinstance(current, bool) and not float(value).is_integer():
             raise ParameterError(f"{path}: must be an integer, got {value!r}")
         if not math.isfinite(float(value)):
@@ -83,7 +85,7 @@ def _check_value(path: str, current: Any, value: Any, f: dataclasses.Field) -> A
         return type(current)(value) if current is not None else float(value)
     if isinstance(current, str):
         if not isinstance(value, str):
-            raise ParameterError(f"{path}: must be a string, got {value!r}")
+            raise ParameterError(f"{path}: must be a string, got {short_repr(value)}")
         return value
     raise ParameterError(f"{path}: cannot be set from a parameter file (type {type(current).__name__})")
 
@@ -91,19 +93,14 @@ def _check_value(path: str, current: Any, value: Any, f: dataclasses.Field) -> A
 def load_parameter_file(path: Path) -> Dict[str, Dict[str, Any]]:
     """The per-participant overrides of a parameter file (checked for layout)."""
     path = Path(path)
-    try:
-        raw = yaml.safe_load(path.read_text())
-    except OSError as exc:
-        raise ParameterError(f"{path}: cannot read: {exc}") from None
-    except yaml.YAMLError as exc:
-        raise ParameterError(f"{path}: not valid YAML: {exc}") from None
+    raw = load_yaml(read_text_file(path, "parameter file", ParameterError), str(path), ParameterError)
     raw = raw or {}
     if not isinstance(raw, dict):
         raise ParameterError(f"{path}: a parameter file maps participants to ros__parameters")
     out = {}
     for name, block in raw.items():
         if name not in PARTICIPANTS:
-            raise ParameterError(f"{path}: unknown participant {name!r}; known: {list(PARTICIPANTS)}")
+            raise ParameterError(f"{path}: unknown participant {short_repr(name)}; known: {list(PARTICIPANTS)}")
         if not isinstance(block, dict) or set(block) != {"ros__parameters"}:
             raise ParameterError(f"{path}: {name}: expected exactly one key 'ros__parameters'")
         out[name] = block["ros__parameters"] or {}

@@ -47,8 +47,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Dict, Mapping, Optional, Tuple
 
-import yaml
-
+from .guard.inputs import load_yaml, number_hint, read_text_file, short_repr
 from .scenario import MAX_BRAKE_NM, RATED_SPEED_RPM
 
 TWO_PI = 2.0 * math.pi
@@ -138,49 +137,50 @@ def _err(source: str, where: str, msg: str) -> RigConfigError:
 
 
 def _number(source, where, key, v, lo=0.0, lo_open=True) -> float:
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) \
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or abs(v) > 1e300 or not math.isfinite(v) \
             or (v <= lo if lo_open else v < lo):
         raise _err(source, where, f"'{key}' must be a finite number {'>' if lo_open else '>='} {lo:g}, "
-                                  f"got {v!r}")
+                                  f"got {short_repr(v)}{number_hint(v)}")
     return float(v)
 
 
 def _signal(source: str, name: str, raw: Any) -> SignalConfig:
     where = f"signals.{name}"
     if name not in SIGNALS:
-        raise _err(source, "signals", f"unknown signal {name!r}; known: {sorted(SIGNALS)}")
+        raise _err(source, "signals", f"unknown signal {short_repr(name)}; known: {sorted(SIGNALS)}")
     if not isinstance(raw, dict):
-        raise _err(source, where, f"must be a mapping with topic, type, unit; got {raw!r}")
+        raise _err(source, where, f"must be a mapping with topic, type, unit; got {short_repr(raw)}")
     unknown = set(raw) - _SIGNAL_KEYS
     if unknown:
-        raise _err(source, where, f"unknown keys {sorted(unknown)}; allowed {sorted(_SIGNAL_KEYS)}")
+        raise _err(source, where, f"unknown keys {short_repr(sorted(map(str, unknown)))}; "
+                                  f"allowed {sorted(_SIGNAL_KEYS)}")
     quantity, types, _ = SIGNALS[name]
     for key in ("topic", "type", "unit"):
         if not isinstance(raw.get(key), str) or not raw[key].strip():
-            raise _err(source, where, f"'{key}' is required (a non-empty string), got {raw.get(key)!r}")
+            raise _err(source, where, f"'{key}' is required (a non-empty string), got {short_repr(raw.get(key))}")
     typ = raw["type"].strip()
     if typ.count("/") == 1:                     # "std_msgs/Float64" -> "std_msgs/msg/Float64"
         typ = typ.replace("/", "/msg/")
     if typ not in types:
-        raise _err(source, where, f"type {raw['type']!r} is not accepted for {name}; accepted: {list(types)}")
+        raise _err(source, where, f"type {short_repr(raw['type'])} is not accepted for {name}; accepted: {list(types)}")
     unit = raw["unit"].strip()
     if unit not in UNITS[quantity]:
-        raise _err(source, where, f"unit {unit!r} cannot be converted to {quantity} "
+        raise _err(source, where, f"unit {short_repr(unit)} cannot be converted to {quantity} "
                                   f"(SI); known units: {list(UNITS[quantity])}")
     kw: Dict[str, Any] = {}
     if "angle_unit" in raw:
         au = raw["angle_unit"]
-        if au not in UNITS["angle"]:
-            raise _err(source, where, f"angle_unit {au!r} cannot be converted to rad; known: {list(UNITS['angle'])}")
+        if not isinstance(au, str) or au not in UNITS["angle"]:
+            raise _err(source, where, f"angle_unit {short_repr(au)} cannot be converted to rad; known: {list(UNITS['angle'])}")
         kw.update(angle_unit=au, angle_scale=UNITS["angle"][au])
     for key in ("pinion_joint", "gear_joint", "channel"):
         if key in raw:
             if not isinstance(raw[key], str):
-                raise _err(source, where, f"'{key}' must be a string, got {raw[key]!r}")
+                raise _err(source, where, f"'{key}' must be a string, got {short_repr(raw[key])}")
             kw[key] = raw[key]
     if "axis" in raw:
-        if raw["axis"] not in ("x", "y", "z"):
-            raise _err(source, where, f"'axis' must be x, y or z, got {raw['axis']!r}")
+        if not isinstance(raw["axis"], str) or raw["axis"] not in ("x", "y", "z"):
+            raise _err(source, where, f"'axis' must be x, y or z, got {short_repr(raw['axis'])}")
         kw["axis"] = raw["axis"]
     if typ == "sensor_msgs/msg/Imu":
         if "sample_rate" not in raw:
@@ -189,33 +189,32 @@ def _signal(source: str, name: str, raw: Any) -> SignalConfig:
     if "frame_samples" in raw:
         v = raw["frame_samples"]
         if isinstance(v, bool) or not isinstance(v, int) or v < 1:
-            raise _err(source, where, f"'frame_samples' must be an integer >= 1, got {v!r}")
+            raise _err(source, where, f"'frame_samples' must be an integer >= 1, got {short_repr(v)}")
         kw["frame_samples"] = v
     topic = raw["topic"].strip()
     if not topic.startswith("/"):
-        raise _err(source, where, f"topic {topic!r} must be absolute (start with '/'): rig drivers "
+        raise _err(source, where, f"topic {short_repr(topic)} must be absolute (start with '/'): rig drivers "
                                   f"live outside the twin's namespace")
     return SignalConfig(signal=name, topic=topic, type=typ, unit=unit, scale=UNITS[quantity][unit], **kw)
 
 
 def parse_rig_config(text: str, source: str = "<string>") -> RigConfig:
     """Parse and validate rig YAML ``text`` (``source`` names it in errors)."""
-    try:
-        raw = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        raise RigConfigError(f"{source}: not valid YAML: {exc}") from None
+    raw = load_yaml(text, source, RigConfigError)
     if not isinstance(raw, dict):
-        raise RigConfigError(f"{source}: a rig configuration is a mapping with 'name' and 'signals'")
+        raise RigConfigError(f"{source}: a rig configuration is a mapping with 'name' and 'signals'"
+                             + (" (the file is empty)" if raw is None else ""))
     unknown = set(raw) - _TOP_KEYS
     if unknown:
-        raise RigConfigError(f"{source}: unknown keys {sorted(unknown)}; allowed {sorted(_TOP_KEYS)}")
+        raise RigConfigError(f"{source}: unknown keys {short_repr(sorted(map(str, unknown)))}; "
+                             f"allowed {sorted(_TOP_KEYS)}")
     name = raw.get("name")
     if not isinstance(name, str) or not name:
         raise RigConfigError(f"{source}: 'name' is required (a non-empty string)")
     sigs = raw.get("signals")
     if not isinstance(sigs, dict) or not sigs:
         raise RigConfigError(f"{source}: 'signals' is required (a mapping signal -> topic, type, unit)")
-    signals = {k: _signal(source, k, v) for k, v in sigs.items()}
+    signals = {str(k): _signal(source, k, v) for k, v in sigs.items()}
     missing = [s for s, (_, _, req) in SIGNALS.items() if req and s not in signals]
     if missing:
         raise RigConfigError(f"{source}: signals {missing} are required (the operating point the twin follows)")
@@ -252,4 +251,4 @@ def load_rig_config(path_or_name: Optional[str | Path] = None) -> RigConfig:
     if not p.exists():
         shipped = sorted(x.stem for x in rigs_dir().glob("*.yaml"))
         raise RigConfigError(f"rig configuration {path_or_name!s} not found (a YAML file, or one of {shipped})")
-    return parse_rig_config(p.read_text(), source=str(p.name))
+    return parse_rig_config(read_text_file(p, "rig configuration", RigConfigError), source=str(p.name))

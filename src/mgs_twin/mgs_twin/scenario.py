@@ -36,6 +36,8 @@ from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple
 
 import yaml
 
+from .guard.inputs import load_yaml, number_hint, read_text_file, short_repr
+
 RPM_TO_RAD_S = 2.0 * math.pi / 60.0
 NS_PER_S = 1_000_000_000
 
@@ -44,6 +46,11 @@ SCENARIO_PORTS = {"speed_ref": "rad/s", "load_torque": "N*m", "crack_depth": "1"
 
 RATED_SPEED_RPM = 1500.0   # the rig's rating (paper, Section 3.1)
 MAX_BRAKE_NM = 10.0        # powder brake range 0-10 N*m (paper, Section 3.1)
+#: Longest run [s]: 10^7 s (116 days; ``mgs live`` until Ctrl-C asks for 7 days).  Stamps
+#: are int64 ns and builtin_interfaces/Time counts int32 seconds (68 years).
+MAX_DURATION_S = 1e7
+#: The drive's control period [ns]: the exchange step is a whole multiple of it.
+CONTROL_PERIOD_NS = 100_000
 
 
 class ScenarioError(ValueError):
@@ -154,32 +161,36 @@ RATED_TORQUE_NM = 1500.0 / (RATED_SPEED_RPM * 2.0 * math.pi / 60.0)   # 1.5 kW a
 
 
 def _check_type(where: str, key: str, value: Any, types) -> None:
+    if isinstance(value, int) and not isinstance(value, bool) and float in (types if isinstance(types, tuple) else ()):
+        if abs(value) > 1e300:
+            raise ScenarioError(f"{where}: field '{key}' is out of range, got {short_repr(value)}")
     if isinstance(value, bool) or not isinstance(value, types):
         want = types.__name__ if isinstance(types, type) else " or ".join(t.__name__ for t in types)
-        raise ScenarioError(f"{where}: field '{key}' must be {want} (a plain number in the unit its "
-                            f"name gives), got {value!r}")
+        what = "a plain number in the unit its name gives" if types != str and types != list else \
+            ("text" if types == str else "a list")
+        raise ScenarioError(f"{where}: field '{key}' must be {want} ({what}), got "
+                            f"{short_repr(value)}{number_hint(value)}")
 
 
 def _seconds_to_ns(where: str, key: str, seconds: float) -> int:
-    ns = round(seconds * NS_PER_S)
     if not math.isfinite(seconds):
         raise ScenarioError(f"{where}: field '{key}' must be finite, got {seconds!r}")
-    return int(ns)
+    if abs(seconds) > MAX_DURATION_S:
+        raise ScenarioError(f"{where}: field '{key}' must be at most {MAX_DURATION_S:g} s, got {seconds!r}")
+    return int(round(seconds * NS_PER_S))
 
 
 def parse_scenario(text: str, source: str = "<string>") -> Scenario:
     """Parse and validate scenario YAML text; ``source`` names the file in errors."""
-    try:
-        raw = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        raise ScenarioError(f"{source}: not valid YAML: {exc}") from None
+    raw = load_yaml(text, source, ScenarioError)
     if raw is None:
-        raw = {}
+        raise ScenarioError(f"{source}: the scenario is empty (no fields); give at least 'duration_s' "
+                            f"and a 'schedule' (the shipped ros2_ws/scenarios/default.yaml shows every field)")
     if not isinstance(raw, dict):
         raise ScenarioError(f"{source}: a scenario is a mapping of fields, got {type(raw).__name__}")
     for key, value in raw.items():
         if key not in _TOP_KEYS:
-            raise ScenarioError(f"{source}: unknown field '{key}'; known fields: {sorted(_TOP_KEYS)}")
+            raise ScenarioError(f"{source}: unknown field {short_repr(key)}; known fields: {sorted(_TOP_KEYS)}")
         _check_type(source, key, value, _TOP_KEYS[key])
     duration_s = float(raw.get("duration_s", 2.0))
     if not duration_s > 0:
@@ -187,31 +198,36 @@ def parse_scenario(text: str, source: str = "<string>") -> Scenario:
     step_us = float(raw.get("step_us", 1000))
     if not (step_us > 0 and math.isfinite(step_us)):
         raise ScenarioError(f"{source}: field 'step_us' must be positive [us], got {step_us!r}")
+    if step_us > MAX_DURATION_S * 1e6:
+        raise ScenarioError(f"{source}: field 'step_us' must be at most the longest run, got {step_us!r}")
     step_ns = round(step_us * 1000)
-    if abs(step_ns - step_us * 1000) > 1e-6 or step_ns % 100_000 != 0:
+    if abs(step_ns - step_us * 1000) > 1e-6 or step_ns % CONTROL_PERIOD_NS != 0 or step_ns == 0:
         raise ScenarioError(f"{source}: field 'step_us' must be a whole multiple of the drive's "
                             f"100 us control period, got {step_us!r}")
     duration_ns = _seconds_to_ns(source, "duration_s", duration_s)
+    if duration_ns < step_ns:
+        raise ScenarioError(f"{source}: field 'duration_s' ({duration_s:g} s) is shorter than one exchange "
+                            f"step ({step_us:g} us)")
     if duration_ns % step_ns != 0:
         raise ScenarioError(f"{source}: field 'step_us' ({step_us:g} us) does not divide "
                             f"field 'duration_s' ({duration_s:g} s)")
     controller = raw.get("controller", "pi")
     if controller not in CONTROLLERS:
         raise ScenarioError(f"{source}: field 'controller' must be one of {list(CONTROLLERS)}, "
-                            f"got {controller!r}")
+                            f"got {short_repr(controller)}")
     seed = int(raw.get("seed", 0))
-    if seed < 0:
-        raise ScenarioError(f"{source}: field 'seed' must be >= 0, got {seed}")
+    if not 0 <= seed < 2 ** 63:
+        raise ScenarioError(f"{source}: field 'seed' must be within 0 .. 2^63 - 1, got {short_repr(seed)}")
     entries: List[OperatingPoint] = []
     last_at = -1
     sched = raw.get("schedule", [{"at_s": 0.0, "speed_rpm": 1000.0, "load_nm": 5.0, "crack": 0.0}])
     for i, e in enumerate(sched):
         where = f"{source}: schedule[{i}]"
         if not isinstance(e, dict):
-            raise ScenarioError(f"{where}: an entry is a mapping, got {e!r}")
+            raise ScenarioError(f"{where}: an entry is a mapping, got {short_repr(e)}")
         for key, value in e.items():
             if key not in _ENTRY_KEYS:
-                raise ScenarioError(f"{where}: unknown field '{key}'; known fields: "
+                raise ScenarioError(f"{where}: unknown field {short_repr(key)}; known fields: "
                                     f"{sorted(_ENTRY_KEYS)} (units in the names)")
             _check_type(where, key, value, _ENTRY_KEYS[key])
             if not math.isfinite(float(value)):
@@ -268,7 +284,8 @@ def load_scenario(name_or_path: str = "default") -> Scenario:
     path = Path(name_or_path)
     if not path.suffix:
         path = scenario_dir() / f"{name_or_path}.yaml"
-    if not path.is_file():
+    if not path.exists():
         raise ScenarioError(f"scenario {name_or_path!r} does not exist (looked for {path.name}); "
                             f"shipped scenarios: {available_scenarios()}")
-    return parse_scenario(path.read_text(), source=str(path.name if path.parent == scenario_dir() else path))
+    shown = str(path.name if path.parent == scenario_dir() else path)
+    return parse_scenario(read_text_file(path, "scenario", ScenarioError, shown), source=shown)

@@ -97,10 +97,10 @@ def read_summary(path: Path, reader: Any) -> Any:
         summary = reader.get_summary()
     except MCAP_READ_ERRORS as exc:
         raise CorruptBagError(path, "no readable summary or footer (truncated file, writer "
-                              f"killed?); run recover() first ({type(exc).__name__}: {exc})"
+                              f"killed?); run `mgs bag recover BAG` first ({type(exc).__name__}: {exc})"
                               ) from None
     if summary is None or summary.statistics is None:
-        raise CorruptBagError(path, "no summary (writer killed?); run recover() first")
+        raise CorruptBagError(path, "no summary (writer killed?); run `mgs bag recover BAG` first")
     return summary
 
 
