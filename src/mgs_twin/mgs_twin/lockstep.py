@@ -50,6 +50,10 @@ STEP_SERVICE = "lockstep/step"
 
 #: Steps a participant may run ahead of the slowest one (the horizon window).
 DEFAULT_WINDOW_STEPS = 128
+#: After the start the coordinator grants at least this often [s] (the same horizon
+#: when nothing moved): participants in other processes take silence for a
+#: coordinator that is gone (mgs_twin.guard.parent).
+HEARTBEAT_S = 0.5
 
 
 def data_qos(window_steps: int = DEFAULT_WINDOW_STEPS) -> QoSProfile:
@@ -175,6 +179,7 @@ class ParticipantNode(Node):
         self._grant_sub = self.create_subscription(LockstepGrant, GRANT_TOPIC, self._on_grant, CONTROL_QOS)
         self._started = False
         self._failed = False
+        self.last_grant_mono = time.monotonic()   # when the coordinator was last heard (a grant)
         self._last_reported = -1
         self._report_every_ns = max(1, window_steps // 4) * core.dt_ns
         self._ready_timer = self.create_timer(0.02, self._announce_ready, clock=steady_clock())
@@ -222,6 +227,7 @@ class ParticipantNode(Node):
 
     # -- protocol --------------------------------------------------------------
     def _on_grant(self, msg: LockstepGrant) -> None:
+        self.last_grant_mono = time.monotonic()
         if self._failed:
             return
         for e in msg.events:
@@ -389,6 +395,7 @@ class CoordinatorNode(Node):
         self._last_change = time.monotonic()
         self._t_create = time.monotonic()
         self._wall0 = 0.0
+        self._last_grant_mono = 0.0
         self.lag_max_s = 0.0
         self._grant_pub = self.create_publisher(LockstepGrant, GRANT_TOPIC, CONTROL_QOS)
         self._clock_pub = self.create_publisher(ClockMsg, "/clock", 10)
@@ -429,6 +436,7 @@ class CoordinatorNode(Node):
 
     # -- internals -----------------------------------------------------------------
     def _grant(self, horizon_ns: int, stop: bool = False) -> None:
+        self._last_grant_mono = time.monotonic()
         self.horizon_ns = max(self.horizon_ns, horizon_ns)
         events = [ScenarioEvent(effective_ns=e.effective_ns, port=e.port, value=e.value)
                   for e in self._pending_events]
@@ -512,6 +520,8 @@ class CoordinatorNode(Node):
             h = min(self.end_ns, target // self.dt_ns * self.dt_ns, m + self.window_ns)
             if h > self.horizon_ns:
                 self._grant(h)
+        if now - self._last_grant_mono > HEARTBEAT_S:      # a heartbeat: the same horizon
+            self._grant(self.horizon_ns)
         if m < self.horizon_ns and now - self._last_change > self.stall_timeout_s:
             self._finish(False, self._stall_diagnosis(now))
 

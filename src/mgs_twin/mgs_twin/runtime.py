@@ -11,12 +11,11 @@ from __future__ import annotations
 
 import json
 import os
+import signal
 import subprocess
 import sys
-import tempfile
 import time
 from dataclasses import asdict, dataclass, field
-from pathlib import Path
 from typing import Any, Callable, Dict, List, Mapping, Optional, Sequence
 
 import rclpy
@@ -24,6 +23,7 @@ from rclpy.experimental import EventsExecutor
 
 from .lockstep import (DEFAULT_WINDOW_STEPS, CoordinatorNode, ListenerNode, LocalBus, ParticipantNode,
                        RunResult)
+from .guard.parent import PARENT_ENV
 from .participants import build_models
 from .scenario import Scenario, parse_scenario
 from .schedule import OperatingSchedule, ParticipantCore, Wiring, wire
@@ -198,15 +198,18 @@ def run_multiprocess(spec: TwinSpec, *, domain_id: Optional[int] = None, timeout
     ``on_spawn(processes)`` sees the participants' processes by name once
     they are started.
     """
-    with tempfile.NamedTemporaryFile("w", suffix=".json", delete=False) as f:
-        f.write(spec.to_json())
-        spec_path = f.name
     procs: Dict[str, subprocess.Popen] = {}
+    env = {**_child_env(domain_id), PARENT_ENV: str(os.getpid())}
+    line = (spec.to_json() + "\n").encode()
     try:
         for name in spec.participants:
+            # the spec goes over stdin, which stays open for the run: a participant
+            # reads EOF (and gets its parent-death signal) when this process is gone
             procs[name] = subprocess.Popen(
-                [sys.executable, "-m", "mgs_twin.participant_main", spec_path, name],
-                env=_child_env(domain_id))
+                [sys.executable, "-m", "mgs_twin.participant_main", "-", name],
+                env=env, stdin=subprocess.PIPE)
+            procs[name].stdin.write(line)
+            procs[name].stdin.flush()
         if on_spawn is not None:
             on_spawn(procs)
 
@@ -225,8 +228,25 @@ def run_multiprocess(spec: TwinSpec, *, domain_id: Optional[int] = None, timeout
                 p.kill()
         return result
     finally:
-        for p in procs.values():
-            if p.poll() is None:
-                p.kill()
-                p.wait()
-        Path(spec_path).unlink(missing_ok=True)
+        _end_processes(procs.values())
+
+
+def _end_processes(procs, grace_s: float = 2.0) -> None:
+    """Close the participants' pipes, SIGTERM (and SIGCONT) those still running, SIGKILL
+    any left after ``grace_s`` (SIGTERM lets them shut their DDS participants down cleanly)."""
+    procs = list(procs)
+    for p in procs:
+        try:
+            p.stdin.close()
+        except (OSError, AttributeError):
+            pass
+        if p.poll() is None:
+            p.terminate()
+            p.send_signal(signal.SIGCONT)       # a stopped one (SIGSTOP) takes its SIGTERM too
+    deadline = time.monotonic() + grace_s
+    for p in procs:
+        try:
+            p.wait(timeout=max(0.0, deadline - time.monotonic()))
+        except subprocess.TimeoutExpired:
+            p.kill()
+            p.wait()
