@@ -134,8 +134,33 @@ def run_twin(scenario: Scenario, *, bag_dir: Optional[Path] = None, record: bool
 
     ``topics`` / ``exclude_topics``: record only these / all but these
     (:func:`select_recorded_topics`; checked before any node starts).  The
-    monitor sees every port either way: it does not read the bag.
+    monitor sees every port either way: it does not read the bag.  The run
+    holds its ROS domain (``domain_id``, else ``$ROS_DOMAIN_ID``, else 0) for its
+    whole length (:mod:`mgs_twin.guard.domain_lock`).
+
+    Raises
+    ------
+    ValueError
+        Bad input (scenario, topics, bag folder, domain id, an exchange step the
+        speed loop does not tolerate: :mod:`mgs_twin.guard.step_bound`).
+    mgs_twin.guard.domain_lock.DomainInUseError
+        Another run holds the domain ("ROS domain N is in use by run X").
     """
+    from .guard.domain_lock import describe_run, domain_lock
+    from .guard.inputs import effective_domain
+    from .guard.step_bound import check_exchange_step
+    check_exchange_step(scenario, parameters)
+    domain = effective_domain(domain_id)
+    run = describe_run(f"run {scenario.name!r} (mgs run)", layout="processes" if processes else "one process",
+                       bag=bag_dir if record else "none")
+    with domain_lock(domain, run):
+        return _run_twin(scenario, bag_dir=bag_dir, record=record, processes=processes, rate=rate,
+                         domain_id=domain_id, compression=compression, log=log, timeout_s=timeout_s,
+                         parameters=parameters, topics=topics, exclude_topics=exclude_topics)
+
+
+def _run_twin(scenario: Scenario, *, bag_dir, record, processes, rate, domain_id, compression, log,
+              timeout_s, parameters, topics, exclude_topics) -> RunReport:
     from .lockstep import DEFAULT_WINDOW_STEPS
     from .monitor_node import MonitorNode
     from .probe import PortProbe
@@ -200,6 +225,10 @@ def run_twin(scenario: Scenario, *, bag_dir: Optional[Path] = None, record: bool
     try:
         result = run(spec, domain_id=domain_id, extra_nodes=extra_nodes, on_progress=on_progress,
                      timeout_s=timeout_s, **pacing)
+    except KeyboardInterrupt:
+        log(f"\ninterrupted at t = {max(made['monitor'].progress_ns, 0) * 1e-9 if 'monitor' in made else 0.0:.3f} s "
+            f"simulated" + (f"; the bag {bag_dir} keeps what was recorded" if record else ""))
+        raise
     finally:
         rec = made.get("recorder")
         if rec is not None and rec.info is None:

@@ -13,14 +13,35 @@
     mgs sweep [--out DIR] [--duration S]
     mgs scenarios
 
-Exit codes: 0 success, 1 the run or the command failed, 2 bad input (named).
+Exit codes (README.md, "Exit codes"): 0 success, 1 the run or the command failed
+(named), 2 bad input or a run refused before it started (named: the file, field or
+option; the domain's holder), 130 interrupted (SIGINT, Ctrl-C), 143 terminated
+(SIGTERM).  No command ends in a traceback: an unexpected error is one line naming
+its type and exits 1 (``MGS_DEBUG=1`` shows the traceback).
 """
 from __future__ import annotations
 
 import argparse
+import os
+import signal
 import sys
+import threading
 from pathlib import Path
 from typing import List, Optional
+
+
+EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_SIGINT, EXIT_SIGTERM = 0, 1, 2, 130, 143
+#: ``mgs run --rate``: pacing factors accepted (a finite factor; 0.01x makes 1 s last 100 s).
+RATE_RANGE = (0.01, 100.0)
+
+
+def _domain(text: str) -> int:
+    """argparse type of ``--domain``: a ROS domain id (0-232), named when it is not."""
+    from .guard.inputs import domain_id
+    try:
+        return domain_id(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc).replace("--domain must be", "must be")) from None
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -49,7 +70,7 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--compression", choices=("none", "zstd", "lz4"), default="none")
     r.add_argument("--processes", action="store_true", help="one process per node")
     r.add_argument("--rate", type=float, metavar="X", help="pace to the wall clock times X (default: as fast as possible)")
-    r.add_argument("--domain", type=int, metavar="N", help="ROS domain id (default: ROS_DOMAIN_ID)")
+    r.add_argument("--domain", type=_domain, metavar="N", help="ROS domain id 0-232 (default: ROS_DOMAIN_ID)")
 
     d = sub.add_parser("diagnose", help="run the monitor over a bag offline and write a report")
     d.add_argument("bag", type=Path)
@@ -82,7 +103,7 @@ def _parser() -> argparse.ArgumentParser:
                     help="start paused (services ~/resume, ~/play_next of /mgs_player)")
     rp.add_argument("--wait-for-subscribers", type=float, default=0.0, metavar="S",
                     help="wait up to S s for a subscriber on every played topic")
-    rp.add_argument("--domain", type=int, metavar="N", help="ROS domain id (default: ROS_DOMAIN_ID)")
+    rp.add_argument("--domain", type=_domain, metavar="N", help="ROS domain id 0-232 (default: ROS_DOMAIN_ID)")
 
     rr = sub.add_parser("rerun", help="re-run a bag's stored scenario (batch) and compare with it")
     rr.add_argument("bag", type=Path)
@@ -107,18 +128,23 @@ def _run(a) -> int:
         scenario = load_scenario(a.scenario).with_overrides(
             speed_rpm=a.speed, load_nm=a.load, crack=a.crack, duration_s=a.duration, step_us=a.step,
             seed=a.seed, controller=a.controller)
-        if a.rate is not None and not a.rate > 0:
-            raise ScenarioError(f"--rate must be positive, got {a.rate}")
+        if a.rate is not None and not RATE_RANGE[0] <= a.rate <= RATE_RANGE[1]:
+            raise ScenarioError(f"--rate must be within {RATE_RANGE[0]:g}-{RATE_RANGE[1]:g} (times the wall "
+                                f"clock), got {a.rate}")
         parameters = check_parameter_file(a.params, scenario) if a.params else None
     except (ScenarioError, ParameterError) as exc:
         print(f"mgs run: {exc}", file=sys.stderr)
         return 2
+    from .guard.domain_lock import DomainInUseError
     try:
         rep = run_twin(scenario, bag_dir=a.bag, record=not a.no_bag, processes=a.processes, rate=a.rate,
                        domain_id=a.domain, compression=a.compression, parameters=parameters,
                        topics=a.topics, exclude_topics=a.exclude)
-    except (FileExistsError, NotADirectoryError, ValueError, BagError) as exc:
+    except (FileExistsError, NotADirectoryError, ValueError, BagError, DomainInUseError) as exc:
         print(f"mgs run: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:          # e.g. a bag folder that cannot be created
+        print(f"mgs run: {exc.filename or ''}: {exc.strerror or exc}", file=sys.stderr)
         return 2
     print()
     status = "completed" if rep.ok else "FAILED"
@@ -137,8 +163,53 @@ def _run(a) -> int:
     return 0 if rep.ok else 1
 
 
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised in the main thread like Ctrl-C's KeyboardInterrupt (the same
+    clean ending: the run is stopped, the bag closed)."""
+
+
+def _on_sigterm(signum, frame):
+    raise Terminated()
+
+
 def main(argv: Optional[List[str]] = None) -> int:
-    a = _parser().parse_args(argv)
+    """The ``mgs`` command: parse ``argv``, run the verb, return the exit code (module
+    docstring); never raises (argparse's own exits are returned as codes)."""
+    try:
+        a = _parser().parse_args(argv)
+    except SystemExit as exc:        # --help (0) or a usage error argparse has printed (2)
+        return exc.code if isinstance(exc.code, int) else 2
+    verb = a.verb + (f" {a.bag_verb}" if a.verb == "bag" else "")
+    main_thread = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGTERM, _on_sigterm) if main_thread else None
+    try:
+        if a.verb in ("run", "replay", "live", "rig-emulator") and os.environ.get("ROS_DOMAIN_ID", "").strip():
+            from .guard.inputs import effective_domain
+            try:
+                effective_domain(None)
+            except ValueError as exc:
+                print(f"mgs {verb}: {exc}", file=sys.stderr)
+                return EXIT_BAD_INPUT
+        return _dispatch(a)
+    except Terminated:
+        print(f"\nmgs {verb}: terminated (SIGTERM)", file=sys.stderr)
+        return EXIT_SIGTERM
+    except KeyboardInterrupt:
+        print(f"\nmgs {verb}: interrupted (Ctrl-C)", file=sys.stderr)
+        return EXIT_SIGINT
+    except Exception as exc:  # noqa: BLE001 - never a traceback: one line naming the error
+        if os.environ.get("MGS_DEBUG"):
+            raise
+        from .guard.inputs import short_repr
+        print(f"mgs {verb}: unexpected error {type(exc).__name__}: {short_repr(str(exc), 300)[1:-1]} "
+              f"(MGS_DEBUG=1 shows where; please report it)", file=sys.stderr)
+        return EXIT_FAILED
+    finally:
+        if main_thread:
+            signal.signal(signal.SIGTERM, previous if previous is not None else signal.SIG_DFL)
+
+
+def _dispatch(a) -> int:
     if a.verb == "run":
         return _run(a)
     if a.verb in ("live", "rig-emulator"):
