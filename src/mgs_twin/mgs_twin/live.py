@@ -89,6 +89,28 @@ bag's ``mgs_live`` metadata and in the report.  p50/p99/max of the
 lag are in the report and the metadata.  The coordinator never skips
 simulated time, so a twin that cannot keep up falls behind visibly: it does
 not drift silently.
+
+A rig that goes silent
+----------------------
+Each silence of a rig signal longer than ``stale_after_s`` is an episode
+(``SignalStats.silences``: when its data stopped and when it came back, wall
+seconds since start), reported as STALE while it lasts and listed in the
+summary.  Policy: when a signal the twin follows (``shaft``, ``brake_torque``)
+has been silent for ``rig_timeout_s`` (``mgs live --rig-timeout``, default 5 s)
+the rig is *lost*: the run stops there and FAILS (``mgs live`` exits 1), the
+message naming the signal and when its data stopped.  Shorter silences leave
+the run OK.  The summary's verdict per rig subsystem says when it was made and,
+when the rig's data stopped after it, that no verdict was made since.
+
+Shaft speed against the reference
+---------------------------------
+A shaft unit wrong by a constant factor (rpm configured for a driver that
+publishes rad/s: 9.55x) passes every limit.  While the rig publishes a speed
+reference above 10 rad/s, the measured mean speed must stay within
+``SPEED_RATIO_TOL`` (0.8-1.25x) of it; a ratio outside for
+``SPEED_MISMATCH_S`` (3 s) in a row is a WARN on ``mgs/rig/shaft``, logged
+once and in the summary, naming the ratio and the configured unit that would
+fit it when one does (within 5 %).
 """
 from __future__ import annotations
 
@@ -124,6 +146,14 @@ LEVEL_NAMES = {OK: "OK", WARN: "WARN", ERROR: "ERROR", STALE: "STALE"}
 RESIDUAL_KEYS = ("vib.rms", "vib.kurtosis", "vib.fm4", "vib.ser_mesh1", "vib.sb_db_mesh1",
                  "gear.ser_mesh1", "cur.fe_amp", "iq.mean", "op.pinion_speed", "op.load_torque")
 CLOCK_OFFSET_WARN_S = 0.05
+#: Silence [s] of a followed rig signal (shaft, brake_torque) after which the rig is lost
+#: (module docstring, "A rig that goes silent").
+RIG_TIMEOUT_S = 5.0
+#: Rig signals the twin follows: their silence loses the rig.
+FOLLOWED_SIGNALS = ("shaft", "brake_torque")
+#: Measured / reference shaft speed accepted, and for how long [s] it may be outside.
+SPEED_RATIO_TOL = (0.8, 1.25)
+SPEED_MISMATCH_S = 3.0
 #: Windows in a row a rig subsystem must hold WARN (ERROR) before it is reported
 #: (module docstring, "Alarm rule").
 CONFIRM_WINDOWS = 3
@@ -180,6 +210,8 @@ class SignalStats:
     stale: bool = False
     recovered_mono: float = -1e9
     next_t0_ns: Optional[int] = None
+    #: silences longer than stale_after_s: [stopped, resumed or None] (wall s since start)
+    silences: List[List[Optional[float]]] = field(default_factory=list)
 
 
 class RigBridgeNode(Node):
@@ -213,6 +245,10 @@ class RigBridgeNode(Node):
         self.lagging_reports = 0
         self.bag_errors = 0
         self.realtime_worst = OK
+        self.rig_timeout_s = RIG_TIMEOUT_S
+        self.lost: Optional[str] = None            # why the rig is lost (the run stops)
+        self._mismatch_since: Optional[float] = None
+        self.unit_warning = ""                     # the shaft speed / reference mismatch, once found
         self.sim0_wall_ns: Optional[int] = None
         self.rig_epoch_ns: Optional[int] = None
         self._offsets: Deque[Tuple[float, int]] = collections.deque()
@@ -294,6 +330,8 @@ class RigBridgeNode(Node):
         if st.stale:
             st.stale = False
             st.recovered_mono = now
+            if st.silences and st.silences[-1][1] is None:
+                st.silences[-1][1] = now - self.mono0
             self.get_logger().info(f"rig {name} ({sig.topic}): data again after "
                                    f"{now - (st.last_recv_mono or now):.2f} s")
         st.last_recv_mono = now
@@ -600,6 +638,7 @@ class RigBridgeNode(Node):
         if c is not None and c.started and self.sim0_wall_ns is None:
             self.sim0_wall_ns = time.time_ns() - int((now - c._wall0) * NS)
         self._follow(now)
+        self._check_speed_against_reference(now)
         self._tick_n += 1
         if self._tick_n % 5:
             return
@@ -661,8 +700,14 @@ class RigBridgeNode(Node):
             if not st.stale and st.last_recv_mono is not None:     # an episode: data that stopped
                 st.stale = True
                 st.stale_episodes += 1
+                st.silences.append([st.last_recv_mono - self.mono0, None])
                 vals["stale_episodes"] = st.stale_episodes
                 self.get_logger().warning(f"rig {name} ({sig.topic}): no data for {silent:.2f} s")
+            if (name in FOLLOWED_SIGNALS and st.last_recv_mono is not None and self.lost is None
+                    and silent >= self.rig_timeout_s):
+                self.lost = (f"rig lost: no data on {sig.topic} ({name}) since {st.last_recv_mono - self.mono0:.2f} s "
+                             f"wall, {silent:.1f} s (the limit: {self.rig_timeout_s:g} s, --rig-timeout)")
+                self.get_logger().error(self.lost)
             return self._status(f"mgs/rig/{name}", STALE, f"no data for {silent:.1f} s on {sig.topic} "
                                 f"(rig stopped publishing?); the twin keeps its last operating point", vals)
         if now - st.last_rejected_mono < 5.0:
@@ -671,8 +716,37 @@ class RigBridgeNode(Node):
         if now - st.last_issue_mono < 5.0:
             return self._status(f"mgs/rig/{name}", WARN, f"dropped frames: {st.dropped}, late frames: "
                                 f"{st.late} (since start)", vals)
+        if name == "shaft" and self.unit_warning and self._mismatch_since is not None:
+            return self._status(f"mgs/rig/{name}", WARN, self.unit_warning, vals)
         extra = f", data again {now - st.recovered_mono:.1f} s ago" if now - st.recovered_mono < 10 else ""
         return self._status(f"mgs/rig/{name}", OK, f"receiving{extra}", vals)
+
+    def _check_speed_against_reference(self, now: float) -> None:
+        """The measured shaft speed against the rig's speed reference (module docstring,
+        "Shaft speed against the reference")."""
+        ref = self._speed_ref
+        speeds = [w for t, w in self._speeds if now - t <= 0.3]
+        if ref is None or now - ref[0] > 1.0 or abs(ref[1]) < 10.0 or not speeds:
+            self._mismatch_since = None
+            return
+        ratio = float(np.mean(speeds)) / ref[1]
+        if SPEED_RATIO_TOL[0] <= ratio <= SPEED_RATIO_TOL[1]:
+            self._mismatch_since = None
+            return
+        if self._mismatch_since is None:
+            self._mismatch_since = now
+        if now - self._mismatch_since < SPEED_MISMATCH_S or self.unit_warning:
+            return
+        from .rig_config import UNITS
+        sig = self.config.signals["shaft"]
+        fits = [u for u, f in UNITS["speed"].items() if u != sig.unit and abs(ratio * f / sig.scale - 1) < 0.05]
+        ref_rpm, meas_rpm = ref[1] * 60 / (2 * math.pi), ratio * ref[1] * 60 / (2 * math.pi)
+        self.unit_warning = (
+            f"measured shaft speed is {ratio:.3g}x the rig's speed reference ({meas_rpm:.1f} rpm against "
+            f"{ref_rpm:.1f} rpm for {SPEED_MISMATCH_S:g} s): check 'unit' of signals.shaft in "
+            f"{self.config.source} (configured {sig.unit!r}"
+            + (f"; the data fit {' or '.join(repr(u) for u in fits)})" if fits else ")"))
+        self.get_logger().warning(self.unit_warning)
 
     def summary_metadata(self) -> Dict[str, str]:
         q = np.percentile(self.lags, [50, 99]) if self.lags else [math.nan, math.nan]
@@ -683,6 +757,10 @@ class RigBridgeNode(Node):
                 "lag_p50_s": f"{q[0]:.4f}", "lag_p99_s": f"{q[1]:.4f}",
                 "lag_max_s": f"{max(self.lags) if self.lags else math.nan:.4f}",
                 "clock_offset_s": f"{(self.offset_ns or 0) * 1e-9:.6f}",
+                "rig_lost": self.lost or "",
+                "rig_data_stopped": "; ".join(f"{n}: {a:.2f}-" + (f"{b:.2f} s" if b is not None else "end")
+                                              for n, s in self.stats.items() for a, b in s.silences),
+                "shaft_unit_warning": self.unit_warning,
                 "counters": "; ".join(f"{n}: received {s.received}, rejected {s.rejected}, dropped "
                                       f"{s.dropped}, late {s.late}, stale {s.stale_episodes}"
                                       for n, s in self.stats.items())}
@@ -807,6 +885,12 @@ class LiveReport:
     diagnostics: List[Tuple[float, str, int, str]]
     residuals: List[Dict[str, float]]
     follow_events: List[Tuple[float, str, float]] = field(default_factory=list)
+    unit_warning: str = ""
+
+    def data_stopped(self) -> List[Tuple[str, float, Optional[float]]]:
+        """Every silence of a rig signal: (signal, stopped, resumed or None) [wall s]."""
+        return sorted(((n, a, b) for n, s in self.counters.items() for a, b in s.silences),
+                      key=lambda x: x[1])
 
     def first(self, name: str, levels=(WARN, ERROR)) -> Optional[float]:
         """Wall time of the first status ``name`` at one of ``levels``, or None."""
@@ -821,15 +905,23 @@ class LiveReport:
         for n, s in self.counters.items():
             lines.append(f"  rig {n:13s} received {s.received}, rejected {s.rejected}, dropped {s.dropped}, "
                          f"late {s.late}, stale episodes {s.stale_episodes}")
+        stops = self.data_stopped()
+        for n, a, b in stops:
+            lines.append(f"  rig {n} data stopped at {a:.2f} s wall, "
+                         + (f"back at {b:.2f} s" if b is not None else "never came back"))
+        if self.unit_warning:
+            lines.append(f"  WARN: {self.unit_warning}")
         worst: Dict[str, int] = {}
-        last: Dict[str, Tuple[int, str]] = {}
-        for _, n, lv, msg in self.diagnostics:
+        last: Dict[str, Tuple[float, int, str]] = {}
+        for t, n, lv, msg in self.diagnostics:
             if n.startswith("mgs/rig/") and n[8:] in ("gear mesh", "shafts", "motor current"):
                 if lv != STALE:
                     worst[n] = max(worst.get(n, OK), lv)
-                last[n] = (lv, msg)
-        for n, (lv, msg) in sorted(last.items()):
-            lines.append(f"  {n}: worst {LEVEL_NAMES[worst.get(n, STALE)]}; last {msg}")
+                last[n] = (t, lv, msg)
+        for n, (t, lv, msg) in sorted(last.items()):
+            later = [a for _, a, _b in stops if a >= t - 0.5]
+            since = (f"; the rig's data stopped at {min(later):.2f} s: no verdict since" if later else "")
+            lines.append(f"  {n}: worst {LEVEL_NAMES[worst.get(n, STALE)]}; last (at {t:.2f} s wall{since}) {msg}")
         ft = self.first("mgs/rig/gear mesh")
         if ft is not None:
             lines.append(f"  first gear-mesh alarm on the rig at {ft:.2f} s wall")
@@ -840,9 +932,24 @@ class LiveReport:
 
 def run_live(config: RigConfig, *, bag_dir: Optional[Path] = None, record: bool = True,
              duration_s: float = 0.0, domain_id: Optional[int] = None, wait_s: float = 15.0,
-             lag_warn_s: float = 0.25, log: Callable[[str], None] = print) -> LiveReport:
+             lag_warn_s: float = 0.25, rig_timeout_s: float = RIG_TIMEOUT_S,
+             log: Callable[[str], None] = print) -> LiveReport:
     """Run the twin beside the rig ``config`` for ``duration_s`` of wall time (0: until
-    Ctrl-C); see the module docstring.  Raises LiveError / RigConfigError at start-up."""
+    Ctrl-C); see the module docstring.  Raises LiveError / RigConfigError at start-up.
+    A rig silent for ``rig_timeout_s`` ends the run as failed ("A rig that goes silent").
+    The run holds its ROS domain (:mod:`mgs_twin.guard.domain_lock`)."""
+    from .guard.domain_lock import describe_run, domain_lock
+    from .guard.inputs import effective_domain
+    if not (math.isfinite(rig_timeout_s) and rig_timeout_s > 0):
+        raise LiveError(f"--rig-timeout {rig_timeout_s!r} s must be positive")
+    run = describe_run(f"live run beside rig {config.name!r} (mgs live)", bag=bag_dir if record else "none")
+    with domain_lock(effective_domain(domain_id), run):
+        return _run_live(config, bag_dir=bag_dir, record=record, duration_s=duration_s, domain_id=domain_id,
+                         wait_s=wait_s, lag_warn_s=lag_warn_s, rig_timeout_s=rig_timeout_s, log=log)
+
+
+def _run_live(config: RigConfig, *, bag_dir, record, duration_s, domain_id, wait_s, lag_warn_s,
+              rig_timeout_s, log) -> LiveReport:
     from .api import ALL_PORTS, _params_yaml, software_version
     from .lockstep import DEFAULT_WINDOW_STEPS
     from .monitor_node import MonitorNode
@@ -871,6 +978,7 @@ def run_live(config: RigConfig, *, bag_dir: Optional[Path] = None, record: bool 
     bridge = RigBridgeNode(config, rig_monitor(config), context=context, lag_warn_s=lag_warn_s,
                            writer_getter=writer)
     bridge.mono0 = mono0
+    bridge.rig_timeout_s = rig_timeout_s
     executor.add_node(bridge)
     twin = None
     try:
@@ -918,9 +1026,9 @@ def run_live(config: RigConfig, *, bag_dir: Optional[Path] = None, record: bool 
             f"({'for %g s' % duration_s if duration_s else 'until Ctrl-C'})")
         c = twin.coordinator
 
-        def stop(why: str) -> None:
+        def stop(why: str, ok: bool = True) -> None:
             """End the run where the twin is (every participant sees the stop grant)."""
-            c.stop(why)
+            c.stop(why, ok=ok)
             for _ in range(20):
                 executor.spin_once(timeout_sec=0.01)
 
@@ -932,6 +1040,8 @@ def run_live(config: RigConfig, *, bag_dir: Optional[Path] = None, record: bool 
                     deadline = time.monotonic() + duration_s if duration_s else math.inf
                 if deadline is not None and time.monotonic() >= deadline and not c.done.done():
                     stop(f"{duration_s:g} s of wall time beside the rig")
+                if bridge.lost is not None and not c.done.done():
+                    stop(bridge.lost, ok=False)
             for _ in range(20):
                 executor.spin_once(timeout_sec=0.01)
             result = c.done.result()
@@ -960,4 +1070,5 @@ def run_live(config: RigConfig, *, bag_dir: Optional[Path] = None, record: bool 
         realtime_factor=result.realtime_factor, realtime_kept=bridge.realtime_kept,
         counters=dict(bridge.stats), rig_windows=list(bridge.results),
         twin_windows=list(made["monitor"].results), diagnostics=list(bridge.diag_log),
-        residuals=list(bridge.residuals), follow_events=list(bridge.follow_events))
+        residuals=list(bridge.residuals), follow_events=list(bridge.follow_events),
+        unit_warning=bridge.unit_warning)

@@ -2,12 +2,13 @@
 logic is :func:`mgs_twin.live.run_live` and :func:`mgs_twin.rig_emulator.run_emulator`).
 
     mgs live [--rig CONFIG] [--bag DIR | --no-bag] [--duration S] [--domain N]
-             [--wait S] [--lag-warn S]
+             [--wait S] [--lag-warn S] [--rig-timeout S]
     mgs rig-emulator [--crack RATIO] [--speed RPM] [--load NM] [--drop P]
              [--clock-offset S] [--duration S] [--pause-at S --pause-for S]
              [--bad-values P] [--speed-step AT:RPM] [--load-step AT:NM] [--seed N] [--domain N]
 
-Exit codes: 0 success, 1 the run failed, 2 bad input (named).
+Exit codes: 0 success, 1 the run failed (``mgs live``: also a rig lost, silent for
+``--rig-timeout``), 2 bad input (named).
 """
 from __future__ import annotations
 
@@ -24,6 +25,11 @@ def _step(text: str):
     return at, value
 
 
+def _domain(text: str) -> int:
+    from .cli import _domain as domain
+    return domain(text)
+
+
 def add_live_parsers(sub) -> None:
     lv = sub.add_parser("live", help="run the twin beside a test rig in real time (default rig: the emulator)")
     lv.add_argument("--rig", metavar="CONFIG", help="rig configuration YAML (default ros2_ws/rigs/emulator.yaml)")
@@ -31,11 +37,13 @@ def add_live_parsers(sub) -> None:
     lv.add_argument("--no-bag", action="store_true", help="do not record")
     lv.add_argument("--duration", type=float, metavar="S", default=0.0,
                     help="wall seconds to run (default: until Ctrl-C)")
-    lv.add_argument("--domain", type=int, metavar="N", help="ROS domain id (default: ROS_DOMAIN_ID)")
+    lv.add_argument("--domain", type=_domain, metavar="N", help="ROS domain id 0-232 (default: ROS_DOMAIN_ID)")
     lv.add_argument("--wait", type=float, metavar="S", default=15.0,
                     help="how long to wait for the rig's topics at start-up [s]")
     lv.add_argument("--lag-warn", type=float, metavar="S", default=0.25,
                     help="lag behind the rig reported as WARN [s] (4x: ERROR)")
+    lv.add_argument("--rig-timeout", type=float, metavar="S", default=5.0,
+                    help="silence of the rig's shaft or brake signal that ends the run as failed [s]")
 
     em = sub.add_parser("rig-emulator", help="publish an emulated rig (the twin's physics with a hidden crack)")
     em.add_argument("--crack", type=float, default=0.0, metavar="RATIO", help="hidden pinion crack depth ratio")
@@ -54,7 +62,7 @@ def add_live_parsers(sub) -> None:
                     help="change the brake torque AT wall seconds after the start (repeatable)")
     em.add_argument("--warmup", type=float, default=1.0, metavar="S", help="physics warm-up before publishing [s]")
     em.add_argument("--seed", type=int, default=1, metavar="N")
-    em.add_argument("--domain", type=int, metavar="N", help="ROS domain id (default: ROS_DOMAIN_ID)")
+    em.add_argument("--domain", type=_domain, metavar="N", help="ROS domain id 0-232 (default: ROS_DOMAIN_ID)")
 
 
 def main_live(a) -> int:
@@ -70,6 +78,7 @@ def main_live(a) -> int:
             print(f"mgs rig-emulator: {exc}", file=sys.stderr)
             return 2
         return run_emulator(opts, domain_id=a.domain)
+    from .guard.domain_lock import DomainInUseError
     from .live import LiveError, run_live
     from .rig_config import RigConfigError, load_rig_config
     try:
@@ -77,8 +86,8 @@ def main_live(a) -> int:
         if not a.duration >= 0:
             raise RigConfigError(f"--duration must be >= 0, got {a.duration}")
         rep = run_live(config, bag_dir=a.bag, record=not a.no_bag, duration_s=a.duration,
-                       domain_id=a.domain, wait_s=a.wait, lag_warn_s=a.lag_warn)
-    except (RigConfigError, LiveError, FileExistsError) as exc:
+                       domain_id=a.domain, wait_s=a.wait, lag_warn_s=a.lag_warn, rig_timeout_s=a.rig_timeout)
+    except (RigConfigError, LiveError, FileExistsError, DomainInUseError) as exc:
         print(f"mgs live: {exc}", file=sys.stderr)
         return 2
     print(rep.summary())
