@@ -1,0 +1,254 @@
+"""Runs under faults: processes that never orphan, domains never shared, no tracebacks
+on signals (issue 14, items 7, 8 and 10's SIGINT; "Must show").
+
+Observed before the fixes: killing the parent of a ``--processes`` run left its
+participants running for good (> 110 s), and they stalled the next run on that
+domain at t = 0 unnamed; two runs on one domain recorded each other's messages
+or failed with "input 'command' stamped 0 ns is older than the participant's
+time"; SIGINT printed a KeyboardInterrupt traceback.
+
+The fault matrix sends SIGKILL, SIGTERM and SIGSTOP to every process of a run
+(the coordinator and each participant) at a seeded random time after the first
+progress report, and asserts: no process of the run is left, the error is named
+within 5 s (a stopped coordinator: its participants leave after the 5 s silence
+and name why), and the bag opens, after ``mgs bag recover`` when the writer was
+killed.  The figures are printed (``pytest -s``).
+"""
+from __future__ import annotations
+
+import os
+import random
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+from typing import List, Tuple
+
+import pytest
+
+from mgs_twin import cli
+from mgs_twin.guard.domain_lock import DomainInUseError, domain_lock, holder
+from mgs_twin.guard.parent import COORDINATOR_SILENCE_S
+
+pytestmark = pytest.mark.ros
+
+NAMED_S = 5.0
+PARTICIPANTS = ("controller", "motor", "gearbox")
+
+
+class Run:
+    """``mgs run`` in a child process, its output lines time-stamped as they come."""
+
+    def __init__(self, args: List[str], domain: int):
+        env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+        self.proc = subprocess.Popen([sys.executable, "-m", "mgs_twin.cli", "run", *args, "--domain", str(domain)],
+                                     stdout=subprocess.PIPE, stderr=subprocess.STDOUT, env=env, text=True)
+        self.lines: List[Tuple[float, str]] = []
+        self._reader = threading.Thread(target=self._read, daemon=True)
+        self._reader.start()
+
+    def _read(self) -> None:
+        for line in self.proc.stdout:
+            self.lines.append((time.monotonic(), line.rstrip("\n")))
+
+    @property
+    def text(self) -> str:
+        return "\n".join(line for _, line in self.lines)
+
+    def wait_for(self, words: str, timeout: float, since: float = 0.0) -> float:
+        """Monotonic time of the first line (after ``since``) holding ``words``."""
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            for t, line in list(self.lines):
+                if t >= since and words in line:
+                    return t
+            if self.proc.poll() is not None and not self._reader.is_alive():
+                break
+            time.sleep(0.05)
+        raise AssertionError(f"no line with {words!r} within {timeout:g} s; output:\n{self.text[-3000:]}")
+
+    def participants(self) -> dict:
+        """name -> pid of the run's participant processes (children of the coordinator)."""
+        out = {}
+        for d in Path("/proc").iterdir():
+            if not d.name.isdigit():
+                continue
+            try:
+                stat = (d / "stat").read_text()
+                cmd = (d / "cmdline").read_bytes().split(b"\0")
+            except OSError:
+                continue
+            ppid = int(stat.rsplit(")", 1)[1].split()[1])
+            if ppid == self.proc.pid and b"mgs_twin.participant_main" in cmd:
+                out[cmd[-2].decode() if cmd[-1] == b"" else cmd[-1].decode()] = int(d.name)
+        return out
+
+    def finish(self, timeout: float = 30.0) -> int:
+        try:
+            return self.proc.wait(timeout=timeout)
+        finally:
+            if self.proc.poll() is None:
+                self.proc.kill()
+                self.proc.wait()
+            self._reader.join(timeout=5)
+            if not self._reader.is_alive():
+                self.proc.stdout.close()
+
+
+def _alive(pid: int) -> bool:
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return False
+    return state not in ("Z", "X")
+
+
+def _wait_gone(pids, timeout: float) -> float:
+    """Seconds until none of ``pids`` is alive; AssertionError naming the orphans."""
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < timeout:
+        if not any(_alive(p) for p in pids):
+            return time.monotonic() - t0
+        time.sleep(0.05)
+    left = [p for p in pids if _alive(p)]
+    for p in left:                     # do not leave them to the next test
+        os.kill(p, signal.SIGKILL)
+    raise AssertionError(f"orphan participant processes {left} still alive after {timeout:g} s")
+
+
+def _bag_opens(bag: Path, capsys) -> str:
+    """'intact' when ``mgs bag info`` opens it, 'recovered' when it does after ``mgs bag recover``."""
+    if cli.main(["bag", "info", str(bag)]) == 0:
+        capsys.readouterr()
+        return "intact"
+    assert cli.main(["bag", "recover", str(bag)]) == 0, capsys.readouterr().err
+    assert cli.main(["bag", "info", str(bag)]) == 0, capsys.readouterr().err
+    capsys.readouterr()
+    return "recovered"
+
+
+def _started_run(tmp_path, domain_id, *extra) -> Tuple[Run, dict]:
+    run = Run(["--processes", "--duration", "20", "--bag", str(tmp_path / "bag"), *extra], domain_id)
+    run.wait_for("  t = ", timeout=90)            # the first progress report: the run is stepping
+    procs = run.participants()
+    assert sorted(procs) == sorted(PARTICIPANTS), (procs, run.text)
+    return run, procs
+
+
+FIGURES: List[str] = []
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("target", ["coordinator", *PARTICIPANTS])
+@pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGTERM, signal.SIGSTOP], ids=lambda s: s.name)
+def test_fault_matrix_no_orphans_named_error_recoverable_bag(target, sig, tmp_path, domain_id, capsys):
+    rng = random.Random(f"{target}-{sig.name}")      # seeded: the same times on every run
+    run, procs = _started_run(tmp_path, domain_id)
+    time.sleep(rng.uniform(0.0, 1.5))
+    pid = run.proc.pid if target == "coordinator" else procs[target]
+    t_sig = time.monotonic()
+    os.kill(pid, sig)
+    try:
+        if target != "coordinator":
+            # the coordinator names the participant, and ends the run with exit code 1
+            t = run.wait_for(f"'{target}'", timeout=NAMED_S + 5, since=t_sig)
+            named_s = t - t_sig
+            assert named_s < NAMED_S, run.text
+            assert run.finish(timeout=15) == 1, run.text
+            gone_s = _wait_gone(procs.values(), 5.0)
+        elif sig == signal.SIGSTOP:
+            # its participants hear no grant for 5 s and leave, naming why; continued, it names them
+            gone_s = _wait_gone(procs.values(), COORDINATOR_SILENCE_S + 5)
+            assert "no grant from the coordinator" in run.text, run.text
+            named_s = run.wait_for("no grant from the coordinator", 1, since=t_sig) - t_sig
+            t_cont = time.monotonic()
+            os.kill(pid, signal.SIGCONT)
+            run.wait_for("is gone: its process exited with code 3", timeout=NAMED_S, since=t_cont)
+            assert run.finish(timeout=15) == 1, run.text
+        elif sig == signal.SIGTERM:
+            assert run.finish(timeout=15) == 143, run.text
+            named_s = run.wait_for("terminated (SIGTERM)", 1, since=t_sig) - t_sig
+            assert "Traceback" not in run.text, run.text
+            gone_s = _wait_gone(procs.values(), 5.0)
+        else:                                          # SIGKILL: the participants leave by themselves
+            gone_s = _wait_gone(procs.values(), NAMED_S)
+            named_s = run.wait_for("leaving", 2, since=t_sig) - t_sig
+            assert run.finish(timeout=5) == -9
+        assert "Traceback" not in run.text, run.text
+        how = _bag_opens(tmp_path / "bag", capsys)
+    finally:
+        if run.proc.poll() is None:
+            os.kill(run.proc.pid, signal.SIGCONT)
+        run.finish(timeout=15)
+        for p in procs.values():
+            if _alive(p):
+                os.kill(p, signal.SIGKILL)
+    line = (f"{sig.name} to {target}: named in {named_s:.2f} s, every participant gone {gone_s:.2f} s "
+            f"after, bag {how}")
+    FIGURES.append(line)
+    print(line)
+
+
+@pytest.mark.slow
+def test_killed_coordinator_leaves_no_participant_and_no_temporary_file(tmp_path, domain_id):
+    """SIGKILL of `mgs run --processes`: before, the participants ran on for good (> 110 s)
+    and the spec file stayed in /tmp.  Now they leave within a few seconds, the spec
+    went over their stdin (no file), and the next run on the domain completes."""
+    import tempfile
+    before = set(Path(tempfile.gettempdir()).glob("tmp*.json"))
+    run, procs = _started_run(tmp_path, domain_id)
+    os.kill(run.proc.pid, signal.SIGKILL)
+    gone_s = _wait_gone(procs.values(), NAMED_S)
+    run.finish(timeout=5)
+    assert set(Path(tempfile.gettempdir()).glob("tmp*.json")) - before == set()
+    print(f"participants gone {gone_s:.2f} s after SIGKILL of their coordinator")
+    rc = cli.main(["run", "--processes", "--duration", "0.05", "--no-bag", "--domain", str(domain_id)])
+    assert rc == 0
+
+
+def test_a_second_run_on_a_domain_is_refused_naming_the_holder(tmp_path, domain_id, capsys):
+    """Two concurrent `--processes` runs on one domain: the second is refused before any
+    node starts, "ROS domain N is in use by run 'default' (pid ...)"; the first completes."""
+    first = Run(["--processes", "--duration", "3", "--no-bag"], domain_id)
+    try:
+        deadline = time.monotonic() + 60
+        while not holder(domain_id) and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert f"pid {first.proc.pid}" in holder(domain_id)
+        rc = cli.main(["run", "--processes", "--duration", "0.05", "--no-bag", "--domain", str(domain_id)])
+        err = capsys.readouterr().err
+        assert rc == 2, err
+        assert f"ROS domain {domain_id} is in use by run 'default'" in err and f"pid {first.proc.pid}" in err
+        assert first.finish(timeout=120) == 0, first.text
+    finally:
+        first.finish(timeout=5)
+    assert holder(domain_id) == ""            # released when its process ended
+
+
+def test_domain_lock_is_exclusive_and_released(domain_id):
+    with domain_lock(domain_id, "run 'a' (pid 1)"):
+        assert holder(domain_id) == "run 'a' (pid 1)"
+        with pytest.raises(DomainInUseError, match=rf"ROS domain {domain_id} is in use by run 'a' \(pid 1\)"):
+            with domain_lock(domain_id, "run 'b'"):
+                pass
+    assert holder(domain_id) == ""
+    with domain_lock(domain_id, "run 'b'"):
+        assert holder(domain_id) == "run 'b'"
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("sig, code, words", [(signal.SIGINT, 130, "interrupted (Ctrl-C)"),
+                                              (signal.SIGTERM, 143, "terminated (SIGTERM)")])
+def test_interrupted_run_ends_without_a_traceback_and_keeps_its_bag(sig, code, words, tmp_path, domain_id, capsys):
+    run = Run(["--duration", "20", "--bag", str(tmp_path / "bag")], domain_id)
+    try:
+        run.wait_for("  t = ", timeout=90)
+        os.kill(run.proc.pid, sig)
+        assert run.finish(timeout=20) == code, run.text
+    finally:
+        run.finish(timeout=5)
+    assert words in run.text and "Traceback" not in run.text and "KeyboardInterrupt" not in run.text, run.text
+    assert "keeps what was recorded" in run.text
+    assert _bag_opens(tmp_path / "bag", capsys) == "intact"
