@@ -28,20 +28,28 @@ schedule:
 """
 
 
-def _bomb(levels: int = 8, width: int = 10) -> str:
-    """A schedule whose entries expand to width**levels elements through aliases."""
+def _bomb(field: str, levels: int = 8, width: int = 10) -> str:
+    """A known ``field`` whose value expands to width**levels elements through aliases."""
     rows = [f"&l0 [{', '.join(['1'] * width)}]"]
     rows += [f"&l{k} [{', '.join([f'*l{k - 1}'] * width)}]" for k in range(1, levels)]
-    return "name: bomb\nschedule: [" + ", ".join(rows) + "]\n"
+    return f"{field}: [" + ", ".join(rows) + "]\nduration_s: 1.0\n"
 
 
-def test_alias_bomb_in_a_known_field_is_a_named_error_within_a_second():
-    text = _bomb()                       # 70 aliases (under the cap): 10^8 elements when expanded
+@pytest.mark.parametrize("field", ["name", "description", "controller", "seed"])
+def test_alias_bomb_in_a_known_field_is_a_named_error_within_a_second(field):
+    """70 aliases (under the cap), 10^8 elements when expanded: before, building the
+    error's repr of the value was still running after 15 s (measured)."""
     t0 = time.monotonic()
-    with pytest.raises(ScenarioError, match=r"schedule\[0\]: an entry is a mapping") as exc:
-        parse_scenario(text, "bomb.yaml")
+    with pytest.raises(ScenarioError, match=f"field '{field}' must be") as exc:
+        parse_scenario(_bomb(field), "bomb.yaml")
     assert time.monotonic() - t0 < 1.0
     assert len(str(exc.value)) < 400
+
+
+def test_alias_bomb_in_a_schedule_entry_is_a_named_error():
+    text = "schedule: [{at_s: 0, speed_rpm: " + _bomb("x").split(": ", 1)[1].split("\n")[0] + "}]\n"
+    with pytest.raises(ScenarioError, match=r"schedule\[0\]: field 'speed_rpm' must be"):
+        parse_scenario(text, "bomb.yaml")
 
 
 def test_more_aliases_than_any_configuration_needs_are_refused():
