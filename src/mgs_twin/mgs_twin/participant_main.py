@@ -109,6 +109,7 @@ def _participate(spec: TwinSpec, name: str) -> int:
     leave = _parent.Leave
     ctx = rclpy.Context()
     rclpy.init(context=ctx, signal_handler_options=SignalHandlerOptions.NO)   # ours: guard.parent
+    node = ex = None
     try:
         (node,) = make_participant_nodes(spec, [name], ctx)
         end = Future()                  # the run is over for this process: stopped, failed or left
@@ -154,9 +155,22 @@ def _participate(spec: TwinSpec, name: str) -> int:
             ex.spin_once(timeout_sec=0.01)
         return 0 if node.done.result() is not None else 1
     finally:
+        if ex is not None:
+            ex.shutdown()
+        if node is not None:
+            node.destroy_node()
         if ctx.ok():
             rclpy.shutdown(context=ctx)
+        ctx.destroy()                   # the DDS participant goes here, before the exit
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    code = main()
+    if code == _parent.EXIT_COORDINATOR_GONE:
+        # Everything of ours is shut down and destroyed (the ROS context included); skip
+        # the C++ libraries' static teardown, which waits ~3 s on a coordinator that is
+        # stopped (SIGSTOP), so that the process is gone when it says it leaves.
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(code)
+    sys.exit(code)
