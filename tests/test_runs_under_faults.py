@@ -176,7 +176,7 @@ def test_fault_matrix_no_orphans_named_error_recoverable_bag(target, sig, tmp_pa
             gone_s = _wait_gone(procs.values(), NAMED_S)
             named_s = run.wait_for("leaving", 2, since=t_sig) - t_sig
             assert run.finish(timeout=5) == -9
-        assert "Traceback" not in run.text, run.text
+        assert "Traceback" not in run.text and "Error occurred at" not in run.text, run.text
         how = _bag_opens(tmp_path / "bag", capsys)
     finally:
         if run.proc.poll() is None:
@@ -250,5 +250,6 @@ def test_interrupted_run_ends_without_a_traceback_and_keeps_its_bag(sig, code, w
     finally:
         run.finish(timeout=5)
     assert words in run.text and "Traceback" not in run.text and "KeyboardInterrupt" not in run.text, run.text
+    assert "[FATAL]" not in run.text and "Error occurred at" not in run.text, run.text   # not raised in a callback
     assert "keeps what was recorded" in run.text
     assert _bag_opens(tmp_path / "bag", capsys) == "intact"

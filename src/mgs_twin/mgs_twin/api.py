@@ -161,6 +161,7 @@ def run_twin(scenario: Scenario, *, bag_dir: Optional[Path] = None, record: bool
 
 def _run_twin(scenario: Scenario, *, bag_dir, record, processes, rate, domain_id, compression, log,
               timeout_s, parameters, topics, exclude_topics) -> RunReport:
+    from .guard import interrupt
     from .lockstep import DEFAULT_WINDOW_STEPS
     from .monitor_node import MonitorNode
     from .probe import PortProbe
@@ -229,6 +230,10 @@ def _run_twin(scenario: Scenario, *, bag_dir, record, processes, rate, domain_id
         log(f"\ninterrupted at t = {max(made['monitor'].progress_ns, 0) * 1e-9 if 'monitor' in made else 0.0:.3f} s "
             f"simulated" + (f"; the bag {bag_dir} keeps what was recorded" if record else ""))
         raise
+    else:
+        if interrupt.requested():       # stopped through the protocol (guard.interrupt)
+            log(f"\n{interrupt.requested()}: the run stopped at t = {result.end_ns * 1e-9:.3f} s simulated"
+                + (f"; the bag {bag_dir} keeps what was recorded" if record else ""))
     finally:
         rec = made.get("recorder")
         if rec is not None and rec.info is None:

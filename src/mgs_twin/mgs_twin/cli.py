@@ -164,8 +164,8 @@ def _run(a) -> int:
 
 
 class Terminated(KeyboardInterrupt):
-    """SIGTERM, raised in the main thread like Ctrl-C's KeyboardInterrupt (the same
-    clean ending: the run is stopped, the bag closed)."""
+    """SIGTERM, raised in the main thread like Ctrl-C's KeyboardInterrupt (verbs other
+    than ``run`` and ``live``, which stop through :mod:`mgs_twin.guard.interrupt`)."""
 
 
 def _on_sigterm(signum, frame):
@@ -190,6 +190,16 @@ def main(argv: Optional[List[str]] = None) -> int:
             except ValueError as exc:
                 print(f"mgs {verb}: {exc}", file=sys.stderr)
                 return EXIT_BAD_INPUT
+        if a.verb in ("run", "live"):      # Ctrl-C / SIGTERM stop the run through its protocol
+            from .guard import interrupt
+            with interrupt.handling():
+                rc = _dispatch(a)
+                sig = interrupt.requested()
+            if sig is not None and a.verb == "run":
+                print(f"mgs {verb}: {'interrupted (Ctrl-C)' if sig == 'SIGINT' else 'terminated (SIGTERM)'}",
+                      file=sys.stderr)
+                return EXIT_SIGINT if sig == "SIGINT" else EXIT_SIGTERM
+            return rc
         return _dispatch(a)
     except Terminated:
         print(f"\nmgs {verb}: terminated (SIGTERM)", file=sys.stderr)

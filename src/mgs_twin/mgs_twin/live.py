@@ -133,6 +133,7 @@ from mgs_monitor.monitor import ConditionMonitor, WindowResult
 
 from .bag import QosProfileSpec, message_class
 from .cdr import Codec
+from .guard import interrupt
 from .conversions import PORTS, time_msg, time_ns
 from .lockstep import CONTROL_QOS, steady_clock
 from .recorder import RecorderNode
@@ -1042,6 +1043,8 @@ def _run_live(config: RigConfig, *, bag_dir, record, duration_s, domain_id, wait
                     stop(f"{duration_s:g} s of wall time beside the rig")
                 if bridge.lost is not None and not c.done.done():
                     stop(bridge.lost, ok=False)
+                if interrupt.requested() and not c.done.done():   # Ctrl-C: the way to end a live run
+                    stop(f"interrupted ({interrupt.requested()})")
             for _ in range(20):
                 executor.spin_once(timeout_sec=0.01)
             result = c.done.result()

@@ -23,6 +23,7 @@ from rclpy.experimental import EventsExecutor
 
 from .lockstep import (DEFAULT_WINDOW_STEPS, CoordinatorNode, ListenerNode, LocalBus, ParticipantNode,
                        RunResult)
+from .guard import interrupt
 from .guard.parent import PARENT_ENV
 from .participants import build_models
 from .scenario import Scenario, parse_scenario
@@ -148,6 +149,8 @@ class Twin:
             self.executor.spin_once(timeout_sec=0.1)
             if deadline is not None and time.monotonic() > deadline and not done.done():
                 self.coordinator.stop(f"run did not end within {timeout_s:g} s of wall time", ok=False)
+            if interrupt.requested() and not done.done():      # Ctrl-C / SIGTERM (guard.interrupt)
+                self.coordinator.stop(f"interrupted ({interrupt.requested()})", ok=False)
         self.drain()
         return done.result()
 
