@@ -7,9 +7,9 @@ domain at t = 0 unnamed; two runs on one domain recorded each other's messages
 or failed with "input 'command' stamped 0 ns is older than the participant's
 time"; SIGINT printed a KeyboardInterrupt traceback.
 
-The fault matrix sends SIGKILL, SIGTERM and SIGSTOP to every process of a run
-(the coordinator and each participant) at a seeded random time after the first
-progress report, and asserts: no process of the run is left, the error is named
+The fault matrix sends SIGKILL, SIGTERM and SIGSTOP to the coordinator and to
+one participant each (every process of the run gets one; ``MGS_FAULT_MATRIX=full``
+runs all 12 pairs) at a seeded random time after the first progress report, and asserts: no process of the run is left, the error is named
 within 5 s (a stopped coordinator: its participants leave after the 5 s silence
 and name why), and the bag opens, after ``mgs bag recover`` when the writer was
 killed.  The figures are printed (``pytest -s``).
@@ -137,13 +137,25 @@ def _started_run(tmp_path, domain_id, *extra) -> Tuple[Run, dict]:
     return run, procs
 
 
-FIGURES: List[str] = []
+SIGNALS = (signal.SIGKILL, signal.SIGTERM, signal.SIGSTOP)
+
+
+def _matrix():
+    """Each signal to the coordinator, and to one participant each (a seeded draw), so that
+    every process of the run gets a signal in 6 runs; ``MGS_FAULT_MATRIX=full``: all 12."""
+    if os.environ.get("MGS_FAULT_MATRIX") == "full":
+        return [(t, s) for s in SIGNALS for t in ("coordinator", *PARTICIPANTS)]
+    drawn = random.Random(14).sample(PARTICIPANTS, 3)
+    return [*(("coordinator", s) for s in SIGNALS), *zip(drawn, SIGNALS)]
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("target", ["coordinator", *PARTICIPANTS])
-@pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGTERM, signal.SIGSTOP], ids=lambda s: s.name)
+@pytest.mark.parametrize("target, sig", _matrix(), ids=lambda v: v.name if isinstance(v, signal.Signals) else v)
 def test_fault_matrix_no_orphans_named_error_recoverable_bag(target, sig, tmp_path, domain_id, capsys):
+    """SIGKILL of the coordinator is issue 14's item 7: before, its participants ran on
+    for good (> 110 s) and the spec file stayed in /tmp; the next run on the domain stalled."""
+    import tempfile
+    tmp_before = set(Path(tempfile.gettempdir()).glob("tmp*.json"))
     rng = random.Random(f"{target}-{sig.name}")      # seeded: the same times on every run
     run, procs = _started_run(tmp_path, domain_id)
     time.sleep(rng.uniform(0.0, 1.5))
@@ -176,6 +188,10 @@ def test_fault_matrix_no_orphans_named_error_recoverable_bag(target, sig, tmp_pa
             gone_s = _wait_gone(procs.values(), NAMED_S)
             named_s = run.wait_for("leaving", 2, since=t_sig) - t_sig
             assert run.finish(timeout=5) == -9
+            assert set(Path(tempfile.gettempdir()).glob("tmp*.json")) - tmp_before == set()
+            # the next run on the domain is not stalled by anything left behind
+            assert cli.main(["run", "--processes", "--duration", "0.05", "--no-bag",
+                             "--domain", str(domain_id)]) == 0
         assert "Traceback" not in run.text and "Error occurred at" not in run.text, run.text
         how = _bag_opens(tmp_path / "bag", capsys)
     finally:
@@ -185,27 +201,8 @@ def test_fault_matrix_no_orphans_named_error_recoverable_bag(target, sig, tmp_pa
         for p in procs.values():
             if _alive(p):
                 os.kill(p, signal.SIGKILL)
-    line = (f"{sig.name} to {target}: named in {named_s:.2f} s, every participant gone {gone_s:.2f} s "
-            f"after, bag {how}")
-    FIGURES.append(line)
-    print(line)
-
-
-@pytest.mark.slow
-def test_killed_coordinator_leaves_no_participant_and_no_temporary_file(tmp_path, domain_id):
-    """SIGKILL of `mgs run --processes`: before, the participants ran on for good (> 110 s)
-    and the spec file stayed in /tmp.  Now they leave within a few seconds, the spec
-    went over their stdin (no file), and the next run on the domain completes."""
-    import tempfile
-    before = set(Path(tempfile.gettempdir()).glob("tmp*.json"))
-    run, procs = _started_run(tmp_path, domain_id)
-    os.kill(run.proc.pid, signal.SIGKILL)
-    gone_s = _wait_gone(procs.values(), NAMED_S)
-    run.finish(timeout=5)
-    assert set(Path(tempfile.gettempdir()).glob("tmp*.json")) - before == set()
-    print(f"participants gone {gone_s:.2f} s after SIGKILL of their coordinator")
-    rc = cli.main(["run", "--processes", "--duration", "0.05", "--no-bag", "--domain", str(domain_id)])
-    assert rc == 0
+    print(f"{sig.name} to {target}: named in {named_s:.2f} s, every participant gone {gone_s:.2f} s "
+          f"after, bag {how}")
 
 
 def test_a_second_run_on_a_domain_is_refused_naming_the_holder(tmp_path, domain_id, capsys):
