@@ -118,14 +118,14 @@ def _wait_gone(pids, timeout: float) -> float:
     raise AssertionError(f"orphan participant processes {left} still alive after {timeout:g} s")
 
 
-def _bag_opens(bag: Path, capsys) -> str:
+def _bag_opens(bag: Path, capfd) -> str:
     """'intact' when ``mgs bag info`` opens it, 'recovered' when it does after ``mgs bag recover``."""
     if cli.main(["bag", "info", str(bag)]) == 0:
-        capsys.readouterr()
+        capfd.readouterr()
         return "intact"
-    assert cli.main(["bag", "recover", str(bag)]) == 0, capsys.readouterr().err
-    assert cli.main(["bag", "info", str(bag)]) == 0, capsys.readouterr().err
-    capsys.readouterr()
+    assert cli.main(["bag", "recover", str(bag)]) == 0, capfd.readouterr().err
+    assert cli.main(["bag", "info", str(bag)]) == 0, capfd.readouterr().err
+    capfd.readouterr()
     return "recovered"
 
 
@@ -151,7 +151,7 @@ def _matrix():
 
 @pytest.mark.slow
 @pytest.mark.parametrize("target, sig", _matrix(), ids=lambda v: v.name if isinstance(v, signal.Signals) else v)
-def test_fault_matrix_no_orphans_named_error_recoverable_bag(target, sig, tmp_path, domain_id, capsys):
+def test_fault_matrix_no_orphans_named_error_recoverable_bag(target, sig, tmp_path, domain_id, capfd):
     """SIGKILL of the coordinator is issue 14's item 7: before, its participants ran on
     for good (> 110 s) and the spec file stayed in /tmp; the next run on the domain stalled."""
     import tempfile
@@ -193,7 +193,7 @@ def test_fault_matrix_no_orphans_named_error_recoverable_bag(target, sig, tmp_pa
             assert cli.main(["run", "--processes", "--duration", "0.05", "--no-bag",
                              "--domain", str(domain_id)]) == 0
         assert "Traceback" not in run.text and "Error occurred at" not in run.text, run.text
-        how = _bag_opens(tmp_path / "bag", capsys)
+        how = _bag_opens(tmp_path / "bag", capfd)
     finally:
         if run.proc.poll() is None:
             os.kill(run.proc.pid, signal.SIGCONT)
@@ -205,7 +205,7 @@ def test_fault_matrix_no_orphans_named_error_recoverable_bag(target, sig, tmp_pa
           f"after, bag {how}")
 
 
-def test_a_second_run_on_a_domain_is_refused_naming_the_holder(tmp_path, domain_id, capsys):
+def test_a_second_run_on_a_domain_is_refused_naming_the_holder(tmp_path, domain_id, capfd):
     """Two concurrent `--processes` runs on one domain: the second is refused before any
     node starts, "ROS domain N is in use by run 'default' (pid ...)"; the first completes."""
     first = Run(["--processes", "--duration", "3", "--no-bag"], domain_id)
@@ -215,7 +215,7 @@ def test_a_second_run_on_a_domain_is_refused_naming_the_holder(tmp_path, domain_
             time.sleep(0.05)
         assert f"pid {first.proc.pid}" in holder(domain_id)
         rc = cli.main(["run", "--processes", "--duration", "0.05", "--no-bag", "--domain", str(domain_id)])
-        err = capsys.readouterr().err
+        err = capfd.readouterr().err
         assert rc == 2, err
         assert f"ROS domain {domain_id} is in use by run 'default'" in err and f"pid {first.proc.pid}" in err
         assert first.finish(timeout=120) == 0, first.text
@@ -238,7 +238,7 @@ def test_domain_lock_is_exclusive_and_released(domain_id):
 @pytest.mark.slow
 @pytest.mark.parametrize("sig, code, words", [(signal.SIGINT, 130, "interrupted (Ctrl-C)"),
                                               (signal.SIGTERM, 143, "terminated (SIGTERM)")])
-def test_interrupted_run_ends_without_a_traceback_and_keeps_its_bag(sig, code, words, tmp_path, domain_id, capsys):
+def test_interrupted_run_ends_without_a_traceback_and_keeps_its_bag(sig, code, words, tmp_path, domain_id, capfd):
     run = Run(["--duration", "20", "--bag", str(tmp_path / "bag")], domain_id)
     try:
         run.wait_for("  t = ", timeout=90)
@@ -249,4 +249,4 @@ def test_interrupted_run_ends_without_a_traceback_and_keeps_its_bag(sig, code, w
     assert words in run.text and "Traceback" not in run.text and "KeyboardInterrupt" not in run.text, run.text
     assert "[FATAL]" not in run.text and "Error occurred at" not in run.text, run.text   # not raised in a callback
     assert "keeps what was recorded" in run.text
-    assert _bag_opens(tmp_path / "bag", capsys) == "intact"
+    assert _bag_opens(tmp_path / "bag", capfd) == "intact"

@@ -831,6 +831,8 @@ def wait_for_rig(bridge: RigBridgeNode, executor, wait_s: float,
         need = {"shaft": 20, "brake_torque": 20, **({"speed_ref": 1} if "speed_ref" in st else {})}
         if len(seen) == len(config.signals) and all(valid[n] >= k for n, k in need.items()):
             break
+        if interrupt.requested():
+            raise LiveError(f"interrupted ({interrupt.requested()}) while waiting for the rig")
         if time.monotonic() > deadline:
             missing = [f"{s.topic} ({s.signal})" for s in config.signals.values() if s.topic not in seen]
             if missing:
