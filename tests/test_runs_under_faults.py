@@ -86,8 +86,11 @@ class Run:
         return out
 
     def finish(self, timeout: float = 30.0) -> int:
+        """The exit code; a process still running after ``timeout`` is killed (code -9)."""
         try:
             return self.proc.wait(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            return -9
         finally:
             if self.proc.poll() is None:
                 self.proc.kill()
@@ -211,7 +214,7 @@ def test_a_second_run_on_a_domain_is_refused_naming_the_holder(tmp_path, domain_
     first = Run(["--processes", "--duration", "3", "--no-bag"], domain_id)
     try:
         deadline = time.monotonic() + 60
-        while not holder(domain_id) and time.monotonic() < deadline:
+        while f"pid {first.proc.pid}" not in holder(domain_id) and time.monotonic() < deadline:
             time.sleep(0.05)
         assert f"pid {first.proc.pid}" in holder(domain_id)
         rc = cli.main(["run", "--processes", "--duration", "0.05", "--no-bag", "--domain", str(domain_id)])

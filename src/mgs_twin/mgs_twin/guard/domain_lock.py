@@ -21,6 +21,7 @@ import datetime as _dt
 import fcntl
 import os
 import tempfile
+import time
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Iterator
@@ -54,11 +55,22 @@ def holder(domain: int) -> str:
         try:
             fcntl.flock(fd, fcntl.LOCK_SH | fcntl.LOCK_NB)
         except BlockingIOError:
-            return os.pread(fd, 4096, 0).decode(errors="replace").strip() or "another run"
+            return _read_holder(fd)
         fcntl.flock(fd, fcntl.LOCK_UN)
         return ""
     finally:
         os.close(fd)
+
+
+def _read_holder(fd: int) -> str:
+    """The holder's text (a new lock file is empty for the instant between its lock and
+    its write: read again for up to 0.2 s)."""
+    deadline = time.monotonic() + 0.2
+    while True:
+        text = os.pread(fd, 4096, 0).decode(errors="replace").strip()
+        if text or time.monotonic() > deadline:
+            return text or "another run"
+        time.sleep(0.01)
 
 
 @contextmanager
@@ -78,12 +90,13 @@ def domain_lock(domain: int, run: str) -> Iterator[Path]:
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
-            other = os.pread(fd, 4096, 0).decode(errors="replace").strip() or "another run"
+            other = _read_holder(fd)
             raise DomainInUseError(
                 f"ROS domain {domain} is in use by {other}: two runs on one domain would record "
                 f"each other's messages; wait for it to end, or choose another --domain") from None
-        os.ftruncate(fd, 0)
-        os.pwrite(fd, run.encode(), 0)
+        data = run.encode()
+        os.pwrite(fd, data, 0)          # then cut: the file never reads empty while held
+        os.ftruncate(fd, len(data))
         yield path
     finally:
         os.close(fd)            # releases the lock
