@@ -121,6 +121,9 @@ class RunReport:
     counts: Dict[str, int]
     windows: List[Any]
     final_state: Any = None
+    #: messages on disk when the bag could not be closed (what ``mgs bag recover``
+    #: gives back); None when it was closed (then ``counts`` are on disk)
+    on_disk: Optional[int] = None
 
 
 def run_twin(scenario: Scenario, *, bag_dir: Optional[Path] = None, record: bool = True,
@@ -129,7 +132,8 @@ def run_twin(scenario: Scenario, *, bag_dir: Optional[Path] = None, record: bool
              timeout_s: Optional[float] = None,
              parameters: Optional[Dict[str, Dict[str, Any]]] = None,
              topics: Optional[List[str]] = None,
-             exclude_topics: Optional[List[str]] = None) -> RunReport:
+             exclude_topics: Optional[List[str]] = None,
+             rcl_args: Optional[List[str]] = None) -> RunReport:
     """Run the twin over ROS 2 with recorder and monitor; print progress via ``log``.
 
     ``topics`` / ``exclude_topics``: record only these / all but these
@@ -156,11 +160,12 @@ def run_twin(scenario: Scenario, *, bag_dir: Optional[Path] = None, record: bool
     with domain_lock(domain, run):
         return _run_twin(scenario, bag_dir=bag_dir, record=record, processes=processes, rate=rate,
                          domain_id=domain_id, compression=compression, log=log, timeout_s=timeout_s,
-                         parameters=parameters, topics=topics, exclude_topics=exclude_topics)
+                         parameters=parameters, topics=topics, exclude_topics=exclude_topics,
+                         rcl_args=rcl_args)
 
 
 def _run_twin(scenario: Scenario, *, bag_dir, record, processes, rate, domain_id, compression, log,
-              timeout_s, parameters, topics, exclude_topics) -> RunReport:
+              timeout_s, parameters, topics, exclude_topics, rcl_args) -> RunReport:
     from .guard import interrupt
     from .lockstep import DEFAULT_WINDOW_STEPS
     from .monitor_node import MonitorNode
@@ -220,6 +225,8 @@ def _run_twin(scenario: Scenario, *, bag_dir, record, processes, rate, domain_id
             next_report[0] += duration // 10
 
     pacing = {"pacing": "realtime", "rate": rate} if rate else {}
+    if rcl_args:                    # --ros-args remaps of the twin's process (mgs_twin.rosparams)
+        pacing["rcl_args"] = list(rcl_args)
     run = run_multiprocess if processes else run_in_process
     log(f"running scenario {scenario.name!r} ({scenario.source}): {duration * 1e-9:g} s simulated, "
         f"step {scenario.step_ns / 1000:g} us, {'one process per node' if processes else 'one process'}")
@@ -242,11 +249,18 @@ def _run_twin(scenario: Scenario, *, bag_dir, record, processes, rate, domain_id
             except Exception as exc:  # noqa: BLE001 - report, keep what was recorded
                 log(f"closing the bag failed: {exc}")
     counts = dict(rec.writer.counts) if record and rec is not None else {}
+    on_disk = None
+    if record and rec is not None and rec.info is None:     # not closed: count what is there
+        from .bag import BagError, messages_on_disk
+        try:
+            on_disk = messages_on_disk(bag_dir)
+        except BagError:
+            on_disk = 0
     state = made["state"].latest("drivetrain") if made.get("state") else None
     return RunReport(ok=result.ok, message=result.message, wall_s=result.wall_s, sim_s=result.end_ns * 1e-9,
                      bag_dir=bag_dir if record else None, counts=counts,
                      windows=list(made["monitor"].results) if "monitor" in made else [],
-                     final_state=state)
+                     final_state=state, on_disk=on_disk)
 
 
 def diagnose_bag(bag_dir: Path, out_dir: Optional[Path] = None, figures: bool = True,

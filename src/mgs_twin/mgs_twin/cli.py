@@ -5,13 +5,15 @@
             [--processes] [--rate X] [--domain N] [--topics T ...] [--exclude-topics T ...]
     mgs diagnose BAG [--out DIR] [--no-figures]
     mgs bag info BAG
-    mgs bag recover BAG
+    mgs bag recover BAG [--no-keep-original]
     mgs replay BAG [--rate X] [--clock [HZ]] [--clock-topics-all] [--topics T ...]
                [--remap OLD:=NEW ...] [--loop] [--start-offset S] [--playback-duration S]
-               [--playback-until-sec S] [--start-paused] [--wait-for-subscribers S] [--domain N]
+               [--playback-until-sec S] [--start-paused] [--wait-for-subscribers S]
+               [--wait-for-all-acked S] [--domain N]
     mgs rerun BAG
     mgs sweep [--out DIR] [--duration S]
     mgs scenarios
+    mgs up FILE.yaml [--until S] [--bag DIR | --no-bag] [--domain N]
 
 Exit codes (README.md, "Exit codes"): 0 success, 1 the run or the command failed
 (named), 2 bad input or a run refused before it started (named: the file, field or
@@ -71,6 +73,16 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--processes", action="store_true", help="one process per node")
     r.add_argument("--rate", type=float, metavar="X", help="pace to the wall clock times X (default: as fast as possible)")
     r.add_argument("--domain", type=_domain, metavar="N", help="ROS domain id 0-232 (default: ROS_DOMAIN_ID)")
+    r.add_argument("--discovery", choices=("localhost", "subnet"), default=None,
+                   help="ROS_AUTOMATIC_DISCOVERY_RANGE of the twin's nodes (default: localhost, unless the "
+                        "environment sets it; subnet lets nodes on other hosts join)")
+
+    u = sub.add_parser("up", help="start the twin and your nodes from a bring-up file (mgs_twin/bringup)")
+    u.add_argument("file", type=Path, help="bring-up YAML (mgs_twin/bringup/config.py documents it)")
+    u.add_argument("--until", type=float, metavar="S", help="simulated time to run to (default: the scenario's end)")
+    u.add_argument("--bag", type=Path, metavar="DIR", help="folder for the run's bag (default: a new folder in bags/)")
+    u.add_argument("--no-bag", action="store_true", help="do not record")
+    u.add_argument("--domain", type=_domain, metavar="N", help="ROS domain id 0-232 (default: a free private one)")
 
     d = sub.add_parser("diagnose", help="run the monitor over a bag offline and write a report")
     d.add_argument("bag", type=Path)
@@ -81,8 +93,11 @@ def _parser() -> argparse.ArgumentParser:
     bsub = b.add_subparsers(dest="bag_verb", required=True)
     bi = bsub.add_parser("info", help="topics, types, counts, duration, the stored scenario")
     bi.add_argument("bag", type=Path)
-    br = bsub.add_parser("recover", help="make a bag whose writer was killed readable again")
+    br = bsub.add_parser("recover", help="make a damaged bag (killed writer, cut or flipped "
+                         "bytes, bad metadata.yaml) readable again; never while it is written")
     br.add_argument("bag", type=Path)
+    br.add_argument("--no-keep-original", dest="keep_original", action="store_false",
+                    help="delete the damaged originals (default: kept as <file>.broken)")
 
     rp = sub.add_parser("replay", help="republish a bag with /clock (ros2 bag play conventions)")
     rp.add_argument("bag", type=Path)
@@ -103,6 +118,9 @@ def _parser() -> argparse.ArgumentParser:
                     help="start paused (services ~/resume, ~/play_next of /mgs_player)")
     rp.add_argument("--wait-for-subscribers", type=float, default=0.0, metavar="S",
                     help="wait up to S s for a subscriber on every played topic")
+    rp.add_argument("--wait-for-all-acked", type=float, default=10.0, metavar="S",
+                    help="at the end, wait up to S s until every reliable subscriber has "
+                    "acknowledged every message (default 10; 0: do not wait)")
     rp.add_argument("--domain", type=_domain, metavar="N", help="ROS domain id 0-232 (default: ROS_DOMAIN_ID)")
 
     rr = sub.add_parser("rerun", help="re-run a bag's stored scenario (batch) and compare with it")
@@ -131,15 +149,27 @@ def _run(a) -> int:
         if a.rate is not None and not RATE_RANGE[0] <= a.rate <= RATE_RANGE[1]:
             raise ScenarioError(f"--rate must be within {RATE_RANGE[0]:g}-{RATE_RANGE[1]:g} (times the wall "
                                 f"clock), got {a.rate}")
-        parameters = check_parameter_file(a.params, scenario) if a.params else None
+        from .rosparams.files import load_rcl_file, overrides_from_ros_args
+        ros = a.ros_args
+        parameters = load_rcl_file(a.params, scenario) if a.params else {}   # --params: the rcl format
+        parameters = overrides_from_ros_args(ros, scenario, base=parameters) or None
+        if ros.namespace not in (None, "/mgs"):
+            raise ScenarioError(f"--ros-args -r __ns:={ros.namespace}: mgs run keeps the twin in /mgs "
+                                f"(another namespace is not supported yet)")
+        if ros.rcl_args() and a.processes:
+            raise ScenarioError("--ros-args remaps apply to the twin's process: not with --processes")
     except (ScenarioError, ParameterError) as exc:
         print(f"mgs run: {exc}", file=sys.stderr)
         return 2
+    import os
+    if a.discovery is not None or "ROS_AUTOMATIC_DISCOVERY_RANGE" not in os.environ:
+        # who may talk to the twin: this host only unless asked (inherited by --processes children)
+        os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = (a.discovery or "localhost").upper()
     from .guard.domain_lock import DomainInUseError
     try:
         rep = run_twin(scenario, bag_dir=a.bag, record=not a.no_bag, processes=a.processes, rate=a.rate,
                        domain_id=a.domain, compression=a.compression, parameters=parameters,
-                       topics=a.topics, exclude_topics=a.exclude)
+                       topics=a.topics, exclude_topics=a.exclude, rcl_args=a.ros_args.rcl_args() or None)
     except (FileExistsError, NotADirectoryError, ValueError, BagError, DomainInUseError) as exc:
         print(f"mgs run: {exc}", file=sys.stderr)
         return 2
@@ -156,11 +186,41 @@ def _run(a) -> int:
               f"{st.input_torque:.2f} N*m, output torque {st.output_torque:.2f} N*m, mesh force "
               f"{st.mesh_force:.1f} N, mesh stiffness {st.mesh_stiffness:.3g} N/m, DTE {st.dte * 1e6:.2f} um")
     print(summarize(rep.windows))
-    if rep.bag_dir is not None:
+    if rep.bag_dir is not None and rep.on_disk is not None:
+        n = sum(rep.counts.values())
+        print(f"bag: {rep.bag_dir} NOT closed: {rep.on_disk} messages on disk of {n} accepted; "
+              f"`mgs bag recover {rep.bag_dir}` makes them readable")
+    elif rep.bag_dir is not None:
         n = sum(rep.counts.values())
         print(f"bag: {rep.bag_dir} ({n} messages on {len(rep.counts)} topics); "
               f"`mgs diagnose {rep.bag_dir}` writes its report")
     return 0 if rep.ok else 1
+
+
+def _up(a) -> int:
+    from .bringup import BringupError, load_bringup
+    from .bringup.up import up
+    from .scenario import ScenarioError
+    from .testing import HarnessError, TwinError
+    try:
+        b = load_bringup(a.file)
+        opts = {"record": not a.no_bag}
+        if a.domain is not None:
+            opts["domain_id"] = a.domain
+        if not a.no_bag:
+            import time as _time
+            stamp = _time.strftime("%Y%m%d_%H%M%S")
+            folder = a.bag if a.bag is not None else Path("bags") / f"up_{a.file.stem}_{stamp}"
+            if folder.exists():
+                raise BringupError(f"--bag {folder}: exists already")
+            opts["workdir"] = folder
+        return up(b, until_s=a.until, **opts)
+    except (BringupError, ScenarioError, HarnessError, TypeError) as exc:
+        print(f"mgs up: {exc}", file=sys.stderr)
+        return 2
+    except TwinError as exc:
+        print(f"mgs up: {exc}", file=sys.stderr)
+        return 1
 
 
 class Terminated(KeyboardInterrupt):
@@ -175,10 +235,21 @@ def _on_sigterm(signum, frame):
 def main(argv: Optional[List[str]] = None) -> int:
     """The ``mgs`` command: parse ``argv``, run the verb, return the exit code (module
     docstring); never raises (argparse's own exits are returned as codes)."""
+    from .rosparams import RosArgsError, split_ros_args
+    try:
+        argv, ros = split_ros_args(sys.argv[1:] if argv is None else argv)
+    except RosArgsError as exc:
+        print(f"mgs: {exc}", file=sys.stderr)
+        return 2
     try:
         a = _parser().parse_args(argv)
     except SystemExit as exc:        # --help (0) or a usage error argparse has printed (2)
         return exc.code if isinstance(exc.code, int) else 2
+    a.ros_args = ros
+    if not ros.empty and a.verb != "run":
+        # accepted everywhere (scripts pass them through); applied by mgs run, by mgs up per node (its file)
+        print(f"mgs {a.verb}: --ros-args accepted but not applied (mgs run applies them; mgs up takes "
+              f"params and remaps per node in its file)", file=sys.stderr)
     verb = a.verb + (f" {a.bag_verb}" if a.verb == "bag" else "")
     main_thread = threading.current_thread() is threading.main_thread()
     previous = signal.signal(signal.SIGTERM, _on_sigterm) if main_thread else None
@@ -222,6 +293,8 @@ def main(argv: Optional[List[str]] = None) -> int:
 def _dispatch(a) -> int:
     if a.verb == "run":
         return _run(a)
+    if a.verb == "up":
+        return _up(a)
     if a.verb in ("live", "rig-emulator"):
         from .live_cli import main_live
         return main_live(a)
@@ -247,10 +320,8 @@ def _dispatch(a) -> int:
                 print("  " + stored.get("scenario", "").strip().replace("\n", "\n  "))
             return 0
         if a.verb == "bag" and a.bag_verb == "recover":
-            from .bag import recover
-            rep = recover(a.bag)
-            print(f"recovered {rep.messages_recovered} messages into {a.bag}"
-                  f"{' (' + ', '.join(map(str, rep.repaired)) + ' repaired)' if rep.repaired else ' (nothing to repair)'}")
+            from .bag import format_recovery, recover
+            print(format_recovery(recover(a.bag, keep_original=a.keep_original)))
             return 0
         if a.verb == "replay":
             from .replay import PlayOptions, format_report, replay_bag
@@ -258,9 +329,11 @@ def _dispatch(a) -> int:
                                topics=a.topics, remap=a.remap, loop=a.loop,
                                start_offset_s=a.start_offset, playback_duration_s=a.playback_duration,
                                playback_until_s=a.playback_until, start_paused=a.start_paused,
-                               wait_for_subscribers_s=a.wait_for_subscribers)
-            print(format_report(replay_bag(a.bag, opts, domain_id=a.domain)), flush=True)
-            return 0
+                               wait_for_subscribers_s=a.wait_for_subscribers,
+                               wait_for_all_acked_s=a.wait_for_all_acked)
+            played = replay_bag(a.bag, opts, domain_id=a.domain)
+            print(format_report(played), flush=True)
+            return 1 if played.unconfirmed else 0
         if a.verb == "rerun":
             from .rerun import format_rerun, rerun_bag
             rep = rerun_bag(a.bag)

@@ -25,6 +25,7 @@ Protocol (DESIGN.md, "Time and the lock-step protocol"):
 """
 from __future__ import annotations
 
+import dataclasses
 import struct
 import time
 from collections import deque
@@ -164,6 +165,10 @@ class ParticipantNode(Node):
         self.window_steps = window_steps
         self.done: Future = Future()
         self._expected = dict(expected_subscribers)
+        params = getattr(core.model, "params", None)
+        if params is not None and dataclasses.is_dataclass(params):   # the physics, read-only, described
+            from .rosparams.declare import declare_parameters
+            declare_parameters(self, params)
         qos = data_qos(window_steps)
         self._pubs = {p: self.create_publisher(PORTS[p].msg_type, PORTS[p].topic, qos)
                       for p in core.model.outputs}
@@ -175,6 +180,7 @@ class ParticipantNode(Node):
                 if p in local:
                     bus.subscribe(p, self)
         self._running = False
+        self._gated: set = set()
         self._progress_pub = self.create_publisher(LockstepProgress, PROGRESS_TOPIC, CONTROL_QOS)
         self._grant_sub = self.create_subscription(LockstepGrant, GRANT_TOPIC, self._on_grant, CONTROL_QOS)
         self._started = False
@@ -202,6 +208,12 @@ class ParticipantNode(Node):
             self._run()
 
         return self.create_subscription(spec.msg_type, spec.topic, on_msg, qos, raw=True)
+
+    def gate(self, ports: Sequence[str]) -> None:
+        """Never publish ``ports`` on their topics: they go to the LocalBus only, where
+        a sim-time gateway (:mod:`mgs_twin.simtime`) takes their bytes and publishes
+        them to ordinary nodes when their step comes."""
+        self._gated.update(ports)
 
     def matched(self) -> bool:
         if self._progress_pub.get_subscription_count() < 1:
@@ -293,7 +305,7 @@ class ParticipantNode(Node):
         bus = self._bus
         routes = {}
         for port, pub in self._pubs.items():
-            remote = pub.get_subscription_count() > 0
+            remote = port not in self._gated and pub.get_subscription_count() > 0
             local_bytes = bus is not None and bus.byte_listeners(port) > 0
             local_values = bus is not None and bus.consumers(port) > 0
             routes[port] = (pub if remote else None, PORTS[port].encode, local_bytes, local_values)
@@ -361,13 +373,18 @@ class CoordinatorNode(Node):
         ``"asap"`` (as fast as the slowest participant), ``"realtime"`` (the
         wall clock times ``rate``) or ``"paused"`` (horizons only on the
         ``lockstep/step`` service).
+    publish_clock : bool
+        Publish ``/clock`` (the time every participant has reached).  False when
+        ordinary nodes are in the loop: their sim-time gateway owns ``/clock``
+        (:mod:`mgs_twin.simtime`), and a second, lagging publisher would make their
+        time jump back.
     """
 
     def __init__(self, participants: Sequence[str], dt_ns: int, end_ns: int, *,
                  namespace: str = "mgs", context=None, pacing: str = "asap", rate: float = 1.0,
                  window_steps: int = DEFAULT_WINDOW_STEPS, stall_timeout_s: float = 3.0,
                  startup_timeout_s: float = 60.0, on_progress: Optional[Callable[[int], None]] = None,
-                 is_alive: Optional[Callable[[str], Optional[str]]] = None):
+                 is_alive: Optional[Callable[[str], Optional[str]]] = None, publish_clock: bool = True):
         super().__init__("coordinator", namespace=namespace, context=context)
         if pacing not in ("asap", "realtime", "paused"):
             raise ValueError(f"pacing must be asap, realtime or paused, got {pacing!r}")
@@ -398,7 +415,7 @@ class CoordinatorNode(Node):
         self._last_grant_mono = 0.0
         self.lag_max_s = 0.0
         self._grant_pub = self.create_publisher(LockstepGrant, GRANT_TOPIC, CONTROL_QOS)
-        self._clock_pub = self.create_publisher(ClockMsg, "/clock", 10)
+        self._clock_pub = self.create_publisher(ClockMsg, "/clock", 10) if publish_clock else None
         self.create_subscription(LockstepProgress, PROGRESS_TOPIC, self._on_progress, CONTROL_QOS)
         self.create_service(Step, STEP_SERVICE, self._on_step)
         self._timer = self.create_timer(0.01, self._tick, clock=steady_clock())
@@ -429,6 +446,8 @@ class CoordinatorNode(Node):
         """Request ``n`` more exchange steps (any pacing); returns the time the twin
         will stop at.  They are granted a window at a time as the slowest
         participant progresses, so a consumer never falls more than a window behind."""
+        if self.min_progress_ns >= self.horizon_ns:     # idle until now: the stall clock starts here
+            self._last_change = time.monotonic()
         base = max(self.horizon_ns, self._step_target_ns)
         self._step_target_ns = min(self.end_ns, base + n * self.dt_ns)
         self._grant(min(self._step_target_ns, self.min_progress_ns + self.window_ns))
@@ -471,7 +490,8 @@ class CoordinatorNode(Node):
         if m != self._last_min:
             self._last_min = m
             self._last_change = time.monotonic()
-            self._clock_pub.publish(ClockMsg(clock=time_msg(m)))
+            if self._clock_pub is not None:
+                self._clock_pub.publish(ClockMsg(clock=time_msg(m)))
             if self.on_progress is not None:
                 self.on_progress(m)
         if m >= self.end_ns:
