@@ -99,8 +99,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Dict, List, Mapping, Optional, Tuple
 
-import yaml
-
+from .guard.inputs import load_yaml, number_hint, read_text_file, short_repr
 from .scenario import MAX_BRAKE_NM, RATED_SPEED_RPM
 
 TWO_PI = 2.0 * math.pi
@@ -202,7 +201,7 @@ class RigConfig:
         for c in self.vibration_channels:
             if c.name == name:
                 return c
-        raise RigConfigError(f"{self.source}: no vibration channel {name!r}; the rig configures "
+        raise RigConfigError(f"{self.source}: no vibration channel {short_repr(name)}; the rig configures "
                              f"{[c.name for c in self.vibration_channels]}")
 
     def geometry(self) -> Dict[str, Any]:
@@ -367,49 +366,50 @@ def _err(source: str, where: str, msg: str) -> RigConfigError:
 
 
 def _number(source, where, key, v, lo=0.0, lo_open=True) -> float:
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) \
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or abs(v) > 1e300 or not math.isfinite(v) \
             or (v <= lo if lo_open else v < lo):
         raise _err(source, where, f"'{key}' must be a finite number {'>' if lo_open else '>='} {lo:g}, "
-                                  f"got {v!r}")
+                                  f"got {short_repr(v)}{number_hint(v)}")
     return float(v)
 
 
 def _signal(source: str, name: str, raw: Any) -> SignalConfig:
     where = f"signals.{name}"
     if name not in SIGNALS:
-        raise _err(source, "signals", f"unknown signal {name!r}; known: {sorted(SIGNALS)}")
+        raise _err(source, "signals", f"unknown signal {short_repr(name)}; known: {sorted(SIGNALS)}")
     if not isinstance(raw, dict):
-        raise _err(source, where, f"must be a mapping with topic, type, unit; got {raw!r}")
+        raise _err(source, where, f"must be a mapping with topic, type, unit; got {short_repr(raw)}")
     unknown = set(raw) - _SIGNAL_KEYS
     if unknown:
-        raise _err(source, where, f"unknown keys {sorted(unknown)}; allowed {sorted(_SIGNAL_KEYS)}")
+        raise _err(source, where, f"unknown keys {short_repr(sorted(map(str, unknown)))}; "
+                                  f"allowed {sorted(_SIGNAL_KEYS)}")
     quantity, types, _ = SIGNALS[name]
     for key in ("topic", "type", "unit"):
         if not isinstance(raw.get(key), str) or not raw[key].strip():
-            raise _err(source, where, f"'{key}' is required (a non-empty string), got {raw.get(key)!r}")
+            raise _err(source, where, f"'{key}' is required (a non-empty string), got {short_repr(raw.get(key))}")
     typ = raw["type"].strip()
     if typ.count("/") == 1:                     # "std_msgs/Float64" -> "std_msgs/msg/Float64"
         typ = typ.replace("/", "/msg/")
     if typ not in types:
-        raise _err(source, where, f"type {raw['type']!r} is not accepted for {name}; accepted: {list(types)}")
+        raise _err(source, where, f"type {short_repr(raw['type'])} is not accepted for {name}; accepted: {list(types)}")
     unit = raw["unit"].strip()
     if unit not in UNITS[quantity]:
-        raise _err(source, where, f"unit {unit!r} cannot be converted to {quantity} "
+        raise _err(source, where, f"unit {short_repr(unit)} cannot be converted to {quantity} "
                                   f"(SI); known units: {list(UNITS[quantity])}")
     kw: Dict[str, Any] = {}
     if "angle_unit" in raw:
         au = raw["angle_unit"]
-        if au not in UNITS["angle"]:
-            raise _err(source, where, f"angle_unit {au!r} cannot be converted to rad; known: {list(UNITS['angle'])}")
+        if not isinstance(au, str) or au not in UNITS["angle"]:
+            raise _err(source, where, f"angle_unit {short_repr(au)} cannot be converted to rad; known: {list(UNITS['angle'])}")
         kw.update(angle_unit=au, angle_scale=UNITS["angle"][au])
     for key in ("pinion_joint", "gear_joint", "channel"):
         if key in raw:
             if not isinstance(raw[key], str):
-                raise _err(source, where, f"'{key}' must be a string, got {raw[key]!r}")
+                raise _err(source, where, f"'{key}' must be a string, got {short_repr(raw[key])}")
             kw[key] = raw[key]
     if "axis" in raw:
-        if raw["axis"] not in ("x", "y", "z"):
-            raise _err(source, where, f"'axis' must be x, y or z, got {raw['axis']!r}")
+        if not isinstance(raw["axis"], str) or raw["axis"] not in ("x", "y", "z"):
+            raise _err(source, where, f"'axis' must be x, y or z, got {short_repr(raw['axis'])}")
         kw["axis"] = raw["axis"]
     if typ == "sensor_msgs/msg/Imu":
         if "sample_rate" not in raw:
@@ -418,26 +418,25 @@ def _signal(source: str, name: str, raw: Any) -> SignalConfig:
     if "frame_samples" in raw:
         v = raw["frame_samples"]
         if isinstance(v, bool) or not isinstance(v, int) or v < 1:
-            raise _err(source, where, f"'frame_samples' must be an integer >= 1, got {v!r}")
+            raise _err(source, where, f"'frame_samples' must be an integer >= 1, got {short_repr(v)}")
         kw["frame_samples"] = v
     topic = raw["topic"].strip()
     if not topic.startswith("/"):
-        raise _err(source, where, f"topic {topic!r} must be absolute (start with '/'): rig drivers "
+        raise _err(source, where, f"topic {short_repr(topic)} must be absolute (start with '/'): rig drivers "
                                   f"live outside the twin's namespace")
     return SignalConfig(signal=name, topic=topic, type=typ, unit=unit, scale=UNITS[quantity][unit], **kw)
 
 
 def parse_rig_config(text: str, source: str = "<string>") -> RigConfig:
     """Parse and validate rig YAML ``text`` (``source`` names it in errors)."""
-    try:
-        raw = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        raise RigConfigError(f"{source}: not valid YAML: {exc}") from None
+    raw = load_yaml(text, source, RigConfigError)
     if not isinstance(raw, dict):
-        raise RigConfigError(f"{source}: a rig configuration is a mapping with 'name' and 'signals'")
+        raise RigConfigError(f"{source}: a rig configuration is a mapping with 'name' and 'signals'"
+                             + (" (the file is empty)" if raw is None else ""))
     unknown = set(raw) - _TOP_KEYS
     if unknown:
-        raise RigConfigError(f"{source}: unknown keys {sorted(unknown)}; allowed {sorted(_TOP_KEYS)}")
+        raise RigConfigError(f"{source}: unknown keys {short_repr(sorted(map(str, unknown)))}; "
+                             f"allowed {sorted(_TOP_KEYS)}")
     name = raw.get("name")
     if not isinstance(name, str) or not name:
         raise RigConfigError(f"{source}: 'name' is required (a non-empty string)")
@@ -449,7 +448,7 @@ def parse_rig_config(text: str, source: str = "<string>") -> RigConfig:
         if not isinstance(sigs, dict) or not sigs:
             raise RigConfigError(f"{source}: 'signals' is required (a mapping signal -> topic, type, unit; "
                                  f"a rig known only from its recordings gives 'recording' instead)")
-        signals = {k: _signal(source, k, v) for k, v in sigs.items()}
+        signals = {str(k): _signal(source, k, v) for k, v in sigs.items()}
         missing = [s for s, (_, _, req) in SIGNALS.items() if req and s not in signals]
         if missing:
             raise RigConfigError(f"{source}: signals {missing} are required (the operating point the twin follows)")
@@ -463,13 +462,13 @@ def parse_rig_config(text: str, source: str = "<string>") -> RigConfig:
     cur_ch = _channels(source, "current_channels", raw["current_channels"], "current") \
         if "current_channels" in raw else ()
     if speed.channel and vib_ch and speed.channel not in [c.name for c in vib_ch]:
-        raise RigConfigError(f"{source}: speed.channel {speed.channel!r} is not one of the vibration_channels "
+        raise RigConfigError(f"{source}: speed.channel {short_repr(speed.channel)} is not one of the vibration_channels "
                              f"{[c.name for c in vib_ch]}")
     pole_pairs = 3
     if "motor" in raw:
         m = raw["motor"]
         if not isinstance(m, dict) or set(m) - {"pole_pairs"}:
-            raise RigConfigError(f"{source}: motor: a mapping with 'pole_pairs', got {m!r}")
+            raise RigConfigError(f"{source}: motor: a mapping with 'pole_pairs', got {short_repr(m)}")
         pole_pairs = _int(source, "motor", "pole_pairs", m.get("pole_pairs", 3))
     topics = [s.topic for s in signals.values()]
     dup = sorted({t for t in topics if topics.count(t) > 1})
@@ -497,13 +496,13 @@ def parse_rig_config(text: str, source: str = "<string>") -> RigConfig:
 
 def _int(source, where, key, v, lo=1) -> int:
     if isinstance(v, bool) or not isinstance(v, int) or v < lo:
-        raise _err(source, where, f"'{key}' must be an integer >= {lo}, got {v!r}")
+        raise _err(source, where, f"'{key}' must be an integer >= {lo}, got {short_repr(v)}")
     return v
 
 
 def _name(source, where, key, v) -> str:
     if not isinstance(v, str) or not v.strip():
-        raise _err(source, where, f"'{key}' is required (a non-empty string), got {v!r}")
+        raise _err(source, where, f"'{key}' is required (a non-empty string), got {short_repr(v)}")
     return v.strip()
 
 
@@ -511,28 +510,28 @@ def _gearbox(source: str, raw: Any) -> GearboxDescription:
     where = "gearbox"
     if not isinstance(raw, dict) or set(raw) - {"reference_shaft", "shafts", "stages", "bearings"}:
         raise _err(source, where, "a mapping with reference_shaft, shafts, stages (and bearings), "
-                                  f"got {raw!r}")
+                                  f"got {short_repr(raw)}")
     shafts = raw.get("shafts")
     if not isinstance(shafts, list) or not shafts or not all(isinstance(x, str) and x for x in shafts) \
             or len(set(shafts)) != len(shafts):
-        raise _err(source, where, f"'shafts' must be a list of distinct shaft names, got {shafts!r}")
+        raise _err(source, where, f"'shafts' must be a list of distinct shaft names, got {short_repr(shafts)}")
     ref = _name(source, where, "reference_shaft", raw.get("reference_shaft", shafts[0]))
     if ref not in shafts:
-        raise _err(source, where, f"reference_shaft {ref!r} is not one of the shafts {shafts}")
+        raise _err(source, where, f"reference_shaft {short_repr(ref)} is not one of the shafts {shafts}")
     stages_raw = raw.get("stages")
     if not isinstance(stages_raw, list) or not stages_raw:
-        raise _err(source, where, f"'stages' must be a non-empty list, got {stages_raw!r}")
+        raise _err(source, where, f"'stages' must be a non-empty list, got {short_repr(stages_raw)}")
     keys = {"name", "driver", "driven", "driver_teeth", "driven_teeth"}
     stages = []
     for i, st in enumerate(stages_raw):
         w = f"gearbox.stages[{i}]"
         if not isinstance(st, dict) or set(st) - keys:
-            raise _err(source, w, f"a mapping with keys {sorted(keys)}, got {st!r}")
+            raise _err(source, w, f"a mapping with keys {sorted(keys)}, got {short_repr(st)}")
         nm = _name(source, w, "name", st.get("name", f"s{i + 1}"))
         drv, dvn = _name(source, w, "driver", st.get("driver")), _name(source, w, "driven", st.get("driven"))
         for sh in (drv, dvn):
             if sh not in shafts:
-                raise _err(source, w, f"shaft {sh!r} is not one of the shafts {shafts}")
+                raise _err(source, w, f"shaft {short_repr(sh)} is not one of the shafts {shafts}")
         teeth = []
         for key in ("driver_teeth", "driven_teeth"):
             v = st.get(key)
@@ -551,10 +550,10 @@ def _gearbox(source: str, raw: Any) -> GearboxDescription:
         w = f"gearbox.bearings[{i}]"
         bkeys = {"name", "shaft", "rollers", "roller_diameter_mm", "pitch_diameter_mm", "contact_angle_deg"}
         if not isinstance(b, dict) or set(b) - bkeys:
-            raise _err(source, w, f"a mapping with keys {sorted(bkeys)}, got {b!r}")
+            raise _err(source, w, f"a mapping with keys {sorted(bkeys)}, got {short_repr(b)}")
         sh = _name(source, w, "shaft", b.get("shaft"))
         if sh not in shafts:
-            raise _err(source, w, f"shaft {sh!r} is not one of the shafts {shafts}")
+            raise _err(source, w, f"shaft {short_repr(sh)} is not one of the shafts {shafts}")
         bearings.append(Bearing(_name(source, w, "name", b.get("name", f"b{i + 1}")), sh,
                                 _int(source, w, "rollers", b.get("rollers")),
                                 _number(source, w, "roller_diameter_mm", b.get("roller_diameter_mm")),
@@ -568,20 +567,20 @@ def _speed(source: str, raw: Any, gearbox: GearboxDescription) -> SpeedSource:
     where = "speed"
     keys = {"source", "shaft", "track_stage", "nominal_hz", "pulses_per_rev", "channel", "column", "angle_unit"}
     if not isinstance(raw, dict) or set(raw) - keys:
-        raise _err(source, where, f"a mapping with keys {sorted(keys)}, got {raw!r}")
+        raise _err(source, where, f"a mapping with keys {sorted(keys)}, got {short_repr(raw)}")
     src = raw.get("source")
     if src not in SPEED_SOURCES:
-        raise _err(source, where, f"'source' must be one of {list(SPEED_SOURCES)}, got {src!r}")
+        raise _err(source, where, f"'source' must be one of {list(SPEED_SOURCES)}, got {short_repr(src)}")
     shaft = _name(source, where, "shaft", raw.get("shaft", gearbox.reference_shaft))
     if shaft != gearbox.reference_shaft:
-        raise _err(source, where, f"shaft {shaft!r}: the speed signal must belong to the reference shaft "
-                                  f"{gearbox.reference_shaft!r} (set gearbox.reference_shaft)")
+        raise _err(source, where, f"shaft {short_repr(shaft)}: the speed signal must belong to the reference shaft "
+                                  f"{short_repr(gearbox.reference_shaft)} (set gearbox.reference_shaft)")
     track = ""
     if src in ("vibration", "none"):
         mo = gearbox.mesh_orders()
         track = raw.get("track_stage", next(iter(mo), ""))
         if track not in mo:
-            raise _err(source, where, f"track_stage {track!r}: speed from the vibration tracks a mesh line "
+            raise _err(source, where, f"track_stage {short_repr(track)}: speed from the vibration tracks a mesh line "
                                       f"of known order; stages with a known mesh order: {sorted(mo)}")
     nominal = None
     if raw.get("nominal_hz") is not None:
@@ -591,40 +590,40 @@ def _speed(source: str, raw: Any, gearbox: GearboxDescription) -> SpeedSource:
     ppr = _int(source, where, "pulses_per_rev", raw.get("pulses_per_rev", 1))
     ch = raw.get("channel", "")
     if not isinstance(ch, str):
-        raise _err(source, where, f"'channel' must be a vibration channel's name, got {ch!r}")
+        raise _err(source, where, f"'channel' must be a vibration channel's name, got {short_repr(ch)}")
     col = raw.get("column")
     if col is not None and (isinstance(col, bool) or not isinstance(col, (str, int))):
-        raise _err(source, where, f"'column' is a column name or a 0-based index, got {col!r}")
+        raise _err(source, where, f"'column' is a column name or a 0-based index, got {short_repr(col)}")
     au = raw.get("angle_unit", "rad")
     if au not in UNITS["angle"]:
-        raise _err(source, where, f"angle_unit {au!r}: known {list(UNITS['angle'])}")
+        raise _err(source, where, f"angle_unit {short_repr(au)}: known {list(UNITS['angle'])}")
     return SpeedSource(src, shaft, track, nominal, ppr, ch, col, UNITS["angle"][au])
 
 
 def _channels(source: str, key: str, raw: Any, quantity: str) -> Tuple[Channel, ...]:
     if not isinstance(raw, list) or not raw:
-        raise _err(source, key, f"a non-empty list of channels (name, column, position, unit), got {raw!r}")
+        raise _err(source, key, f"a non-empty list of channels (name, column, position, unit), got {short_repr(raw)}")
     out = []
     ckeys = {"name", "column", "position", "unit", "sensitivity"}
     for i, c in enumerate(raw):
         w = f"{key}[{i}]"
         if not isinstance(c, dict) or set(c) - ckeys:
-            raise _err(source, w, f"a mapping with keys {sorted(ckeys)}, got {c!r}")
+            raise _err(source, w, f"a mapping with keys {sorted(ckeys)}, got {short_repr(c)}")
         nm = _name(source, w, "name", c.get("name"))
         if "unit" not in c or c["unit"] is None:
-            raise _err(source, w, f"channel {nm!r}: 'unit' is required — one of {list(UNITS[quantity])}, "
+            raise _err(source, w, f"channel {short_repr(nm)}: 'unit' is required — one of {list(UNITS[quantity])}, "
                                   f"or '{UNKNOWN_UNIT}' when the recording does not say (the analysis "
                                   f"is then unit-free)")
         unit = str(c["unit"]).strip()
         if unit != UNKNOWN_UNIT and unit not in UNITS[quantity]:
-            raise _err(source, w, f"channel {nm!r}: unit {unit!r} is not a {quantity} unit; known: "
+            raise _err(source, w, f"channel {short_repr(nm)}: unit {short_repr(unit)} is not a {quantity} unit; known: "
                                   f"{list(UNITS[quantity])} or '{UNKNOWN_UNIT}'")
         col = c.get("column", nm)
         if isinstance(col, bool) or not isinstance(col, (str, int)) or (isinstance(col, int) and col < 0):
-            raise _err(source, w, f"channel {nm!r}: 'column' is a column name or a 0-based index, got {col!r}")
+            raise _err(source, w, f"channel {short_repr(nm)}: 'column' is a column name or a 0-based index, got {short_repr(col)}")
         pos = c.get("position", "")
         if not isinstance(pos, str):
-            raise _err(source, w, f"channel {nm!r}: 'position' must be a string, got {pos!r}")
+            raise _err(source, w, f"channel {short_repr(nm)}: 'position' must be a string, got {short_repr(pos)}")
         sens = _number(source, w, "sensitivity", c.get("sensitivity", 1.0))
         out.append(Channel(nm, col, pos, unit, sens))
     names = [c.name for c in out]
@@ -637,12 +636,12 @@ def _recording(source: str, raw: Any) -> RecordingFormat:
     where = "recording"
     keys = {"sample_rate", "sample_rate_source", "load_unit", "frame_samples", "time_column"}
     if not isinstance(raw, dict) or set(raw) - keys:
-        raise _err(source, where, f"a mapping with keys {sorted(keys)}, got {raw!r}")
+        raise _err(source, where, f"a mapping with keys {sorted(keys)}, got {short_repr(raw)}")
     fs = raw.get("sample_rate")
     fs = None if fs is None else _number(source, where, "sample_rate", fs)
     tc = raw.get("time_column")
     if tc is not None and (isinstance(tc, bool) or not isinstance(tc, (str, int))):
-        raise _err(source, where, f"'time_column' is a column name or a 0-based index, got {tc!r}")
+        raise _err(source, where, f"'time_column' is a column name or a 0-based index, got {short_repr(tc)}")
     return RecordingFormat(fs, str(raw.get("sample_rate_source", "")), str(raw.get("load_unit", "")),
                            _int(source, where, "frame_samples", raw.get("frame_samples", 1000), 16), tc)
 
@@ -655,4 +654,4 @@ def load_rig_config(path_or_name: Optional[str | Path] = None) -> RigConfig:
     if not p.exists():
         shipped = sorted(x.stem for x in rigs_dir().glob("*.yaml"))
         raise RigConfigError(f"rig configuration {path_or_name!s} not found (a YAML file, or one of {shipped})")
-    return parse_rig_config(p.read_text(), source=str(p.name))
+    return parse_rig_config(read_text_file(p, "rig configuration", RigConfigError), source=str(p.name))
