@@ -32,9 +32,9 @@ os.environ.setdefault("ROS_LOG_DIR", os.path.join(os.path.dirname(__file__), "..
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "examples"))
 
-from mgs_twin.participants import build_models  # noqa: E402
+from mgs_twin.lockstep.participants import build_models  # noqa: E402
 from mgs_twin.scenario import load_scenario  # noqa: E402
-from mgs_twin.schedule import run_batch  # noqa: E402
+from mgs_twin.lockstep.schedule import run_batch  # noqa: E402
 from mgs_twin.simtime import OrdinaryNode  # noqa: E402
 from mgs_twin.testing import TwinHandle  # noqa: E402
 from test_sim_time_pi import SameLawInProcess  # noqa: E402

@@ -4,7 +4,7 @@ implies at exchange steps of 1 ms and 100 us.
 
     .venv/bin/python bench/lockstep.py [--duration S] [--repeat N]
 
-The participants are mgs_twin.trivial (real port types and message sizes,
+The participants are mgs_twin.lockstep.trivial (real port types and message sizes,
 trivial dynamics), so the figure is the protocol's cost: the stepping rule,
 the coordinator's horizon grants and progress reports, and the deliveries —
 between participants of one process on the LocalBus, across processes over
@@ -24,9 +24,9 @@ import sys
 
 os.environ.setdefault("ROS_LOG_DIR", os.path.join(os.path.dirname(__file__), "..", "build", "ros_log"))
 
-from mgs_twin.domain import private_domain  # noqa: E402
-from mgs_twin.probe import PortProbe  # noqa: E402
-from mgs_twin.runtime import TwinSpec, run_in_process, run_multiprocess  # noqa: E402
+from mgs_twin.lockstep.domain import private_domain  # noqa: E402
+from mgs_twin.lockstep.probe import PortProbe  # noqa: E402
+from mgs_twin.lockstep.runtime import TwinSpec, run_in_process, run_multiprocess  # noqa: E402
 from mgs_twin.scenario import load_scenario  # noqa: E402
 
 

@@ -109,7 +109,7 @@ def bench(steps: int, compression: str, root: Path) -> dict[str, float]:
 def bench_twin(duration_s: float, repeats: int, root: Path, compression: str = "none") -> dict[str, float]:
     """Wall time of the same full-twin run with and without the recorder [s]."""
     from mgs_twin.api import run_twin
-    from mgs_twin.domain import private_domain
+    from mgs_twin.lockstep.domain import private_domain
     from mgs_twin.scenario import load_scenario
 
     scenario = load_scenario("default").with_overrides(duration_s=duration_s)

@@ -63,8 +63,8 @@ def main() -> int:
     a = ap.parse_args()
 
     from mgs_twin.bag import BagWriter
-    from mgs_twin.domain import private_domain
-    from mgs_twin.replay import PlayOptions, replay_bag
+    from mgs_twin.lockstep.domain import private_domain
+    from mgs_twin.recording.replay import PlayOptions, replay_bag
 
     with tempfile.TemporaryDirectory() as tmp:
         bag = Path(tmp) / "b"

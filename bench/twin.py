@@ -27,7 +27,7 @@ from pathlib import Path
 os.environ.setdefault("ROS_LOG_DIR", os.path.join(os.path.dirname(__file__), "..", "build", "ros_log"))
 
 from mgs_twin.api import run_twin  # noqa: E402
-from mgs_twin.domain import private_domain  # noqa: E402
+from mgs_twin.lockstep.domain import private_domain  # noqa: E402
 from mgs_twin.scenario import load_scenario  # noqa: E402
 
 LAYOUTS = {"process": False, "processes": True}

@@ -10,7 +10,7 @@ Run: ``pytest examples/`` (about 10 s of wall time).
 import numpy as np
 import pytest
 
-from mgs_twin.monitoring import default_monitor, feed, result_to_dict
+from mgs_twin.diagnosis.monitoring import default_monitor, feed, result_to_dict
 from pi_speed_controller import PISpeedController
 
 RPM = 2 * np.pi / 60          # [rad/s per rpm]

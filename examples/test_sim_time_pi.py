@@ -66,7 +66,7 @@ def test_settles_to_the_speed_step_and_rides_a_load_step(mgs_twin, kind):
 
 
 class SameLawInProcess:
-    """The nodes' PI law as an in-process participant (mgs_twin/model.py), with the
+    """The nodes' PI law as an in-process participant (mgs_twin/lockstep/model.py), with the
     ordinary-node timing: the output of step 0 is the initial command."""
 
     name = "controller"

@@ -66,7 +66,7 @@ def run_load(data: Path, load: int, work: Path, channel: str = "all", sample_rat
     from mgs_twin.rig.importer import import_files
     from mgs_twin.rig.recording import read_rig_bag
     from mgs_twin.rig.reference import diagnose_rig_bag
-    from mgs_twin.rig_config import load_rig_config
+    from mgs_twin.rig.config import load_rig_config
 
     rig = load_rig_config(rig_name)
     bags = {}
@@ -103,7 +103,7 @@ def run_held_out(data: Path, held: int, work: Path, loads: Sequence[int] = LOADS
     from mgs_twin.rig.importer import import_files
     from mgs_twin.rig.recording import read_rig_bag
     from mgs_twin.rig.reference import diagnose_windows, learn_reference
-    from mgs_twin.rig_config import load_rig_config
+    from mgs_twin.rig.config import load_rig_config
     rig = load_rig_config(rig_name)
     chs = ",".join(channels_of(rig, channel))
     runs = []

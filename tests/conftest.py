@@ -11,6 +11,6 @@ os.environ.setdefault("ROS_LOG_DIR", os.path.join(os.path.dirname(__file__), "..
 @pytest.fixture
 def domain_id():
     """A private ROS domain for this test (parallel runs never cross-talk)."""
-    from mgs_twin.domain import private_domain
+    from mgs_twin.lockstep.domain import private_domain
     with private_domain() as d:
         yield d

@@ -17,7 +17,7 @@ import pytest
 from mgs_twin import cli
 from mgs_twin.guard.inputs import MAX_ALIASES, domain_id, load_yaml, short_repr
 from mgs_twin.guard.step_bound import max_exchange_step_s, phase_margin_deg
-from mgs_twin.rig_config import RigConfigError, load_rig_config, parse_rig_config, rigs_dir
+from mgs_twin.rig.config import RigConfigError, load_rig_config, parse_rig_config, rigs_dir
 from mgs_twin.scenario import ScenarioError, load_scenario, parse_scenario
 
 GOOD = """name: t

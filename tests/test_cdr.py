@@ -9,7 +9,7 @@ from rclpy.serialization import deserialize_message, serialize_message
 from mgs_controller.ports import CurrentCommand
 from mgs_gearbox.ports import DrivetrainState, VibrationFrame
 from mgs_motor.ports import DriveFrame
-from mgs_twin.conversions import PORTS, time_ns
+from mgs_twin.wire.conversions import PORTS, time_ns
 
 rng = np.random.default_rng(7)
 
@@ -77,7 +77,7 @@ def test_codec_matches_rosidl(port):
 def test_string_sequence_cache_keyed_by_alignment():
     """A tuple of strings is encoded once per alignment (off mod 4) and reused: the bytes
     equal the uncached encoding (a list) wherever the sequence starts."""
-    from mgs_twin.cdr import Codec
+    from mgs_twin.wire.cdr import Codec
 
     names = ("a", "bc", "def", "ghij", "klmno")
     for prefix in ("", "x", "xy", "xyz", "wxyz"):

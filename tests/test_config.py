@@ -6,7 +6,7 @@ import pytest
 
 from mgs_twin import cli
 from mgs_twin.config import ParameterError, check_parameter_file
-from mgs_twin.participants import build_models
+from mgs_twin.lockstep.participants import build_models
 from mgs_twin.scenario import load_scenario
 
 

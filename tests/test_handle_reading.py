@@ -52,7 +52,7 @@ def test_golden_bag_comparison_reports_the_first_difference(mgs_twin):
 
 
 def test_rerun_says_it_cannot_reproduce_a_replaced_participant(mgs_twin):
-    from mgs_twin.rerun import rerun_bag
+    from mgs_twin.recording.rerun import rerun_bag
     import sys
     from pathlib import Path
     sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "examples"))

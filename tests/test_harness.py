@@ -43,8 +43,8 @@ def _env():
 
 def test_example_is_deterministic_ten_times_and_equals_the_batch_runner(mgs_twin):
     """Ten runs of the external controller in one process: identical arrays, bit for bit."""
-    from mgs_twin.participants import build_models
-    from mgs_twin.schedule import run_batch
+    from mgs_twin.lockstep.participants import build_models
+    from mgs_twin.lockstep.schedule import run_batch
 
     runs = []
     for _ in range(10):
@@ -58,8 +58,8 @@ def test_example_is_deterministic_ten_times_and_equals_the_batch_runner(mgs_twin
     for iq, w in runs[1:]:
         assert np.array_equal(iq, runs[0][0]) and np.array_equal(w, runs[0][1])
     assert len(runs[0][0]) == 301
-    # the same schedule without ROS (mgs_twin.schedule.run_batch) gives the same numbers
-    from mgs_twin.schedule import Event
+    # the same schedule without ROS (mgs_twin.lockstep.schedule.run_batch) gives the same numbers
+    from mgs_twin.lockstep.schedule import Event
     sc = load_scenario("default").with_overrides(duration_s=0.3)
     models = [PISpeedController(), *build_models(("motor", "gearbox"), sc)]
     batch = run_batch(models, sc, events=[Event(150_000_000, "load_torque", 8.0)], keep=("command",))

@@ -19,7 +19,7 @@ import time
 import numpy as np
 import pytest
 
-from mgs_twin.rig_config import RigConfigError, load_rig_config, parse_rig_config
+from mgs_twin.rig.config import RigConfigError, load_rig_config, parse_rig_config
 
 HEALTHY_S = float(os.environ.get("MGS_LIVE_HEALTHY_S", "20"))
 
@@ -88,7 +88,7 @@ def _levels(rep, name):
 
 @pytest.mark.ros
 def test_topic_that_never_appears_is_a_clear_error(domain_id):
-    from mgs_twin.live import LiveError, run_live
+    from mgs_twin.live.bridge import LiveError, run_live
     t0 = time.monotonic()
     with pytest.raises(LiveError) as e:
         run_live(load_rig_config(), record=False, duration_s=1, domain_id=domain_id, wait_s=1.5, log=lambda s: None)
@@ -104,7 +104,7 @@ def test_hidden_crack_raises_gear_mesh_alarm_within_5_s(domain_id, tmp_path):
     included); everything in one bag."""
     from mgs_twin.bag import info
     from mgs_twin.bag.reader import read_messages
-    from mgs_twin.live import ERROR, WARN, confirmed_levels, run_live
+    from mgs_twin.live.bridge import ERROR, WARN, confirmed_levels, run_live
     emu = _emulator(domain_id, "--crack", 0.5, "--duration", 30)
     try:
         rep = run_live(load_rig_config(), bag_dir=tmp_path / "bag", duration_s=5.0, domain_id=domain_id,
@@ -135,7 +135,7 @@ def test_hidden_crack_raises_gear_mesh_alarm_within_5_s(domain_id, tmp_path):
 def test_healthy_rig_raises_no_alarm_and_keeps_real_time(domain_id, duration_s):
     """Issue 7: healthy emulator -> no WARN/ERROR on any rig subsystem over the run; the
     twin keeps pace (lag p99 reported and bounded)."""
-    from mgs_twin.live import ERROR, OK, WARN, run_live
+    from mgs_twin.live.bridge import ERROR, OK, WARN, run_live
     emu = _emulator(domain_id, "--duration", duration_s + 30)
     try:
         rep = run_live(load_rig_config(), record=False, duration_s=duration_s, domain_id=domain_id,
@@ -169,7 +169,7 @@ def test_drops_clock_offset_stop_and_garbage_are_reported_and_recovered(domain_i
     """Issue 7: dropped frames, a rig clock 3 s ahead, a rig that stops publishing for
     2 s and NaN / 1e6 rpm encoder values: the twin runs on, each condition has its
     named status, the data's return is seen, and the garbage is never followed."""
-    from mgs_twin.live import OK, STALE, WARN, run_live
+    from mgs_twin.live.bridge import OK, STALE, WARN, run_live
     emu = _emulator(domain_id, "--drop", 0.05, "--clock-offset", 3.0, "--pause-at", 4.0, "--pause-for", 2.0,
                     "--bad-values", 0.002, "--duration", 40)
     try:
@@ -207,7 +207,7 @@ def test_twin_follows_the_rigs_operating_point(domain_id):
     """The operator changes the brake torque to 8 N*m and the speed to 1200 rpm: the twin
     schedules both (from the rig's measured brake torque and speed reference) and its
     predicted coupling torque and speed follow."""
-    from mgs_twin.live import run_live
+    from mgs_twin.live.bridge import run_live
     emu = _emulator(domain_id, "--load-step", "2.5:8", "--speed-step", "4:1200", "--duration", 40)
     try:
         rep = run_live(load_rig_config(), record=False, duration_s=5.0, domain_id=domain_id, wait_s=20,
@@ -237,7 +237,7 @@ def test_topic_of_the_wrong_type_is_a_clear_error(domain_id):
     """The rig publishes /rig/encoder as std_msgs/Float64, the configuration says JointState."""
     import rclpy
     from std_msgs.msg import Float64
-    from mgs_twin.live import LiveError, run_live
+    from mgs_twin.live.bridge import LiveError, run_live
     ctx = rclpy.Context()
     rclpy.init(context=ctx, domain_id=domain_id)
     node = rclpy.create_node("wrong_rig", context=ctx)
@@ -257,7 +257,7 @@ def test_fast_decoders_match_rclpy_serialization():
     from geometry_msgs.msg import WrenchStamped
     from rclpy.serialization import serialize_message
     from sensor_msgs.msg import JointState
-    from mgs_twin.live import _FAST
+    from mgs_twin.live.bridge import _FAST
     m = JointState(name=["pinion", "gear"], position=[1.5, -2.25], velocity=[104.7, 76.8])
     m.header.stamp.sec, m.header.stamp.nanosec, m.header.frame_id = 1_797_161_000, 123, "encoder"
     d = _FAST["sensor_msgs/msg/JointState"].decode(serialize_message(m))
@@ -304,8 +304,8 @@ def test_imu_samples_become_monitor_frames_at_their_own_times(domain_id):
     import rclpy
     from sensor_msgs.msg import Imu
 
-    from mgs_twin.live import RigBridgeNode
-    from mgs_twin.monitoring import default_monitor
+    from mgs_twin.live.bridge import RigBridgeNode
+    from mgs_twin.diagnosis.monitoring import default_monitor
 
     cfg = parse_rig_config(IMU_RIG, "imu.yaml")
     sig = cfg.signals["vibration"]

@@ -3,7 +3,7 @@
 Observed before: ``mgs live`` exited 0 "live run completed" after the rig went
 silent for most of the run, its summary repeating a verdict from before the
 silence; a rig config whose shaft unit was wrong by ~10x passed without a word.
-Policy (mgs_twin/live.py, "A rig that goes silent"): a followed signal silent for
+Policy (mgs_twin/live/bridge.py, "A rig that goes silent"): a followed signal silent for
 ``--rig-timeout`` loses the rig: the run stops, FAILS, exit 1, naming when the
 data stopped.
 """
@@ -17,7 +17,7 @@ import time
 import pytest
 
 from mgs_twin import cli
-from mgs_twin.rig_config import parse_rig_config, rigs_dir
+from mgs_twin.rig.config import parse_rig_config, rigs_dir
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
@@ -56,7 +56,7 @@ def test_a_rig_that_goes_silent_fails_the_run_and_says_when_its_data_stopped(dom
 
 def test_a_shaft_unit_wrong_by_ten_is_reported_naming_the_unit_that_fits(domain_id):
     """The emulator publishes rad/s; a config saying rpm reads the shaft 9.55x too slow."""
-    from mgs_twin.live import WARN, run_live
+    from mgs_twin.live.bridge import WARN, run_live
     text = (rigs_dir() / "emulator.yaml").read_text()
     shaft = text.index("  shaft:")
     wrong = text[:shaft] + text[shaft:].replace("unit: rad/s", "unit: rpm", 1)

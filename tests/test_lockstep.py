@@ -1,7 +1,7 @@
 """The lock-step protocol over ROS 2 (issue 2): determinism across layouts,
 equality with the batch runner, failure detection, pacing.
 
-Runs the trivial participants (mgs_twin.trivial) so the protocol is tested
+Runs the trivial participants (mgs_twin.lockstep.trivial) so the protocol is tested
 without the physics; the same tests run on the full twin in
 test_twin_equivalence.py.
 """
@@ -13,12 +13,12 @@ import time
 import pytest
 import rclpy
 
-from mgs_twin.conversions import PORTS
-from mgs_twin.participants import build_models
-from mgs_twin.probe import PortProbe
-from mgs_twin.runtime import Twin, TwinSpec, run_in_process, run_multiprocess
+from mgs_twin.wire.conversions import PORTS
+from mgs_twin.lockstep.participants import build_models
+from mgs_twin.lockstep.probe import PortProbe
+from mgs_twin.lockstep.runtime import Twin, TwinSpec, run_in_process, run_multiprocess
 from mgs_twin.scenario import load_scenario
-from mgs_twin.schedule import Event, run_batch
+from mgs_twin.lockstep.schedule import Event, run_batch
 
 pytestmark = pytest.mark.ros
 
@@ -205,7 +205,7 @@ def test_participant_dying_at_start_up_is_named_at_once(domain_id, monkeypatch):
             args = [args[0], "-c", "import sys; sys.exit(3)"]
         return real_popen(args, **kw)
 
-    monkeypatch.setattr("mgs_twin.runtime.subprocess.Popen", popen)
+    monkeypatch.setattr("mgs_twin.lockstep.runtime.subprocess.Popen", popen)
     t0 = time.monotonic()
     result = run_multiprocess(_spec(duration_s=1.0, probe=False), domain_id=domain_id, timeout_s=60)
     assert not result.ok

@@ -1,6 +1,6 @@
 """The condition monitor on the real twin (issue 5, "Must show" on the twin).
 
-Batch runs (mgs_twin.baselines.monitored_batch_run: the same models, schedule
+Batch runs (mgs_twin.diagnosis.baselines.monitored_batch_run: the same models, schedule
 and feeding as a ROS run, no ROS) at 1500 rpm, 5 N*m, 2 s simulated (~1 s
 wall each), diagnosed against the shipped baseline (ros2_ws/baselines, made
 by ``mgs sweep --duration 3``), with the default sensor model
@@ -16,9 +16,9 @@ import numpy as np
 import pytest
 
 from mgs_monitor.monitor import ConditionMonitor, MonitorParams
-from mgs_twin.baselines import load_shipped, monitored_batch_run, operating_scenario
-from mgs_twin.detectability import current_signature
-from mgs_twin.monitoring import DEFAULT_NOISE, default_monitor
+from mgs_twin.diagnosis.baselines import load_shipped, monitored_batch_run, operating_scenario
+from mgs_twin.diagnosis.detectability import current_signature
+from mgs_twin.diagnosis.monitoring import DEFAULT_NOISE, default_monitor
 from mgs_twin.scenario import load_scenario
 
 DEPTHS = (0.0, 0.25, 0.5, 0.75)
@@ -135,7 +135,7 @@ def test_current_only_monitor_evaluates_the_motor_current():
 def test_the_current_carries_too_little_of_the_half_crack_for_any_detector():
     """Why the next test fails (issue 5's current-only target), as a bound on every detector.
 
-    mgs_twin.detectability: the noise-free signature of the 50 % crack in the
+    mgs_twin.diagnosis.detectability: the noise-free signature of the 50 % crack in the
     phase currents over the steady part of the first 2 s ([0.8, 2] s, after
     the start-up ramp; 1500 rpm, 5 N*m), against the default current sensor
     (monitoring.SensorNoise: 0.01 A white noise per phase).  Even the ideal
@@ -195,7 +195,7 @@ def test_monitor_node_publishes_once_per_window_and_matches_the_offline_bag(doma
     from diagnostic_msgs.msg import DiagnosticArray
     from mgs_interfaces.msg import ConditionIndicators
 
-    from mgs_twin import monitor_node
+    from mgs_twin.diagnosis import monitor_node
     from mgs_twin.api import diagnose_bag, run_twin
 
     got = {"ind": [], "diag": []}

@@ -29,8 +29,8 @@ with warnings.catch_warnings():
 
 from mgs_twin import cli
 from mgs_twin.bag import info, read_messages
-from mgs_twin.conversions import PORTS
-from mgs_twin.domain import private_domain
+from mgs_twin.wire.conversions import PORTS
+from mgs_twin.lockstep.domain import private_domain
 from mgs_twin.scenario import load_scenario, parse_scenario
 
 pytestmark = pytest.mark.ros
@@ -129,8 +129,8 @@ def test_rerun_quantifies_differences(live, tmp_path):
     """A copy of the bag with one field perturbed from 0.2 s on: the re-run reports
     exactly that topic, field, size and first stamp."""
     from mgs_twin.bag import BagWriter
-    from mgs_twin.conversions import PORTS
-    from mgs_twin.rerun import rerun_bag
+    from mgs_twin.wire.conversions import PORTS
+    from mgs_twin.recording.rerun import rerun_bag
 
     rep, scenario, bag_dir = live
     bi = info(bag_dir)
@@ -272,7 +272,7 @@ def test_named_extra_topic_is_recorded(tmp_path, domain_id):
     from rclpy.experimental import EventsExecutor
     from std_msgs.msg import String
 
-    from mgs_twin.recorder import RecorderNode
+    from mgs_twin.recording.recorder import RecorderNode
 
     ctx = rclpy.Context()
     rclpy.init(context=ctx, domain_id=domain_id)

@@ -32,9 +32,9 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 
 from mgs_twin import cli
 from mgs_twin.bag import info, read_messages
-from mgs_twin.domain import private_domain
-from mgs_twin.lockstep import decode_stamp
-from mgs_twin.replay import PlayOptions, replay_bag
+from mgs_twin.lockstep.domain import private_domain
+from mgs_twin.lockstep.protocol import decode_stamp
+from mgs_twin.recording.replay import PlayOptions, replay_bag
 from mgs_twin.scenario import load_scenario
 
 pytestmark = pytest.mark.ros
@@ -128,7 +128,7 @@ def _play_in_thread(bag_dir, options, domain_id):
 @pytest.mark.slow
 def test_replay_into_monitor_equals_live_and_offline(live, tmp_path, domain_id):
     from mgs_twin.api import diagnose_bag
-    from mgs_twin.monitor_node import MonitorNode
+    from mgs_twin.diagnosis.monitor_node import MonitorNode
 
     rep, scenario, bag_dir = live
     # (a) offline, no ROS graph
@@ -477,7 +477,7 @@ def test_remap_publishes_old_under_new(live, domain_id):
     r = out["report"]
     assert r.published == {STATE: len(stored)}
     assert r.remapped == {STATE: new, "/clock (player)": "/replay/clock"}
-    from mgs_twin.replay import format_report
+    from mgs_twin.recording.replay import format_report
     assert f"{STATE} -> {new}: {len(stored)}" in format_report(r)
 
 

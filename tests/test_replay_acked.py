@@ -23,7 +23,7 @@ import pytest
 
 from mgs_twin import cli
 from mgs_twin.bag import BagWriter
-from mgs_twin.replay import PlayOptions, replay_bag
+from mgs_twin.recording.replay import PlayOptions, replay_bag
 
 pytestmark = pytest.mark.ros
 

@@ -12,7 +12,7 @@ from mgs_twin.rig.analysis import AnalysisParams, analyse
 from mgs_twin.rig.importer import ImportError_, import_files
 from mgs_twin.rig.recording import RecordingError, read_rig_bag
 from mgs_twin.rig.reference import RigReference, ReferenceError, diagnose_windows, learn_reference
-from mgs_twin.rig_config import RigConfigError, load_rig_config, parse_rig_config
+from mgs_twin.rig.config import RigConfigError, load_rig_config, parse_rig_config
 
 TWO_PI = 2 * math.pi
 
@@ -141,7 +141,7 @@ def test_import_refuses_what_it_cannot_read_naming_file_and_column(tmp_path):
 def test_a_recording_whose_sample_rate_contradicts_its_stamps_is_refused(tmp_path):
     from mgs_gearbox.ports import VibrationFrame
     from mgs_twin.bag import BagWriter
-    from mgs_twin.conversions import encode_vibration
+    from mgs_twin.wire.conversions import encode_vibration
     w = BagWriter(tmp_path / "bad")
     w.add_topic("/rig/vibration", "mgs_interfaces/msg/VibrationFrame")
     x = np.zeros((1, 1000))

@@ -85,9 +85,9 @@ def test_mgs_run_applies_ros_args_and_the_nodes_declare_their_parameters(tmp_pat
                        env=env, capture_output=True, text=True, timeout=300)
     assert r.returncode == 0 and "run completed" in r.stdout, r.stdout[-2000:] + r.stderr[-2000:]
     import rclpy
-    from mgs_twin.lockstep import ParticipantNode
-    from mgs_twin.participants import build_models
-    from mgs_twin.schedule import OperatingSchedule, ParticipantCore
+    from mgs_twin.lockstep.protocol import ParticipantNode
+    from mgs_twin.lockstep.participants import build_models
+    from mgs_twin.lockstep.schedule import OperatingSchedule, ParticipantCore
     (m,) = build_models(["controller"], SC, parameters={"controller": {"iq_max": 12.5}})
     ctx = rclpy.Context()
     rclpy.init(context=ctx)

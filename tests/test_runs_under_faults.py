@@ -81,7 +81,7 @@ class Run:
             except OSError:
                 continue
             ppid = int(stat.rsplit(")", 1)[1].split()[1])
-            if ppid == self.proc.pid and b"mgs_twin.participant_main" in cmd:
+            if ppid == self.proc.pid and b"mgs_twin.lockstep.participant_main" in cmd:
                 out[cmd[-2].decode() if cmd[-1] == b"" else cmd[-1].decode()] = int(d.name)
         return out
 

@@ -91,8 +91,8 @@ def test_cli_refuses_bad_input_before_any_node_starts(capsys, tmp_path):
 def test_torque_mode_runs_the_drive_on_the_scheduled_torque():
     """controller: torque follows the schedule's torque_nm: the drive's T_e tracks
     it (Eq. 4 with the current loop's rise time ~1.5 ms) within 1 %."""
-    from mgs_twin.participants import build_models
-    from mgs_twin.schedule import run_batch
+    from mgs_twin.lockstep.participants import build_models
+    from mgs_twin.lockstep.schedule import run_batch
     s = parse_scenario(GOOD.replace("crack: 0.0", "crack: 0.0\n    torque_nm: 4.0").replace(
         "duration_s: 1.0", "duration_s: 0.05") + "controller: torque\n")
     out = run_batch(build_models(("controller", "motor", "gearbox"), s), s, keep=("drive",))

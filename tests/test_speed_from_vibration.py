@@ -11,10 +11,10 @@ TWO_PI = 2 * math.pi
 def test_twin_speed_from_the_vibration_without_the_encoder_within_half_a_percent(tmp_path):
     from mgs_monitor.speed import angle_from_vibration
     from mgs_twin.bag import BagWriter, read_messages
-    from mgs_twin.conversions import PORTS, type_name
-    from mgs_twin.participants import build_models
+    from mgs_twin.wire.conversions import PORTS, type_name
+    from mgs_twin.lockstep.participants import build_models
     from mgs_twin.scenario import load_scenario
-    from mgs_twin.schedule import run_batch
+    from mgs_twin.lockstep.schedule import run_batch
 
     # off the baseline grid (1200 rpm, 4 N*m); the bag holds the vibration only (no gearbox/state)
     sc = load_scenario("default").with_overrides(duration_s=1.5, speed_rpm=1200, load_nm=4.0)

@@ -11,12 +11,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from mgs_twin.conversions import PORTS
-from mgs_twin.participants import build_models
-from mgs_twin.probe import PortProbe
-from mgs_twin.runtime import TwinSpec, run_in_process, run_multiprocess
+from mgs_twin.wire.conversions import PORTS
+from mgs_twin.lockstep.participants import build_models
+from mgs_twin.lockstep.probe import PortProbe
+from mgs_twin.lockstep.runtime import TwinSpec, run_in_process, run_multiprocess
 from mgs_twin.scenario import load_scenario
-from mgs_twin.schedule import run_batch
+from mgs_twin.lockstep.schedule import run_batch
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 PORT_NAMES = ("command", "drive", "drivetrain", "vibration")

@@ -1,4 +1,4 @@
-"""Values the controller exchanges on the lock-step schedule (see mgs_twin/model.py)."""
+"""Values the controller exchanges on the lock-step schedule (see mgs_twin/lockstep/model.py)."""
 from __future__ import annotations
 
 from dataclasses import dataclass

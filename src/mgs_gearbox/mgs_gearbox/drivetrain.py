@@ -1,4 +1,4 @@
-"""The gearbox participant of the lock-step schedule (a SteppedModel, see mgs_twin/model.py).
+"""The gearbox participant of the lock-step schedule (a SteppedModel, see mgs_twin/lockstep/model.py).
 
 Pure code (no ROS).  ``Drivetrain(params)`` wraps the numba kernel of
 ``dynamics``: each ``step`` integrates the 44-state lateral-torsional model

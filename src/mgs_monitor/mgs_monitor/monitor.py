@@ -124,7 +124,7 @@ class MonitorParams:
         "unit": "-", "source": "assumed: MCSA line amplitudes averaged over phases a, b, c "
                                "('a', 'b' or 'c' for one phase)"})
     meshes: Tuple[Tuple[str, float], ...] = field(default=(), metadata={
-        "unit": "1/rev", "source": "the rig description (mgs_twin.rig_config): (stage, mesh order per "
+        "unit": "1/rev", "source": "the rig description (mgs_twin.rig.config): (stage, mesh order per "
                                    "pinion revolution); empty: (('s1', z_pinion),)"})
     shafts: Tuple[Tuple[str, float], ...] = field(default=(), metadata={
         "unit": "1/rev", "source": "the rig description: (shaft, rate in pinion orders); empty: "

@@ -3,7 +3,7 @@
 The load model is the small helper ``RigidInertia``: J dω/dt = T_e - T_L - B ω (Eq. 6
 without the lateral terms), integrated exactly over each drive sample (T_e held per
 sample).  It produces ``RigidState`` objects with the DrivetrainState attribute names the
-models read.  Schedule (mgs_twin/model.py, Jacobi): at step k every model sees the others'
+models read.  Schedule (mgs_twin/lockstep/model.py, Jacobi): at step k every model sees the others'
 outputs stamped t_k, so the torque reaches the inertia ≈ 2.5 exchange steps after the
 speed it responds to (see mgs_controller.speed_loop docstring).
 """

@@ -19,7 +19,7 @@ from typing import Any, Callable, Dict, List, Optional
 import yaml
 
 from . import __version__
-from .monitoring import (MONITOR_PORTS, SensorNoise, default_monitor, feed_bytes, result_to_dict,
+from mgs_twin.diagnosis.monitoring import (MONITOR_PORTS, SensorNoise, default_monitor, feed_bytes, result_to_dict,
                          summarize)
 from .scenario import Scenario, parse_scenario
 
@@ -31,8 +31,8 @@ def recordable_topics(namespace: str = "mgs") -> List[str]:
     """Every topic a run of the twin records by default (what ``--topics`` /
     ``--exclude-topics`` choose from): the per-step ports, /clock, the monitor's
     indicators, /diagnostics."""
-    from .conversions import PORTS
-    from .recorder import EXTRA_TOPICS
+    from mgs_twin.wire.conversions import PORTS
+    from mgs_twin.recording.recorder import EXTRA_TOPICS
     ns = "/" + namespace.strip("/")
     return ([f"{ns}/{PORTS[p].topic}" for p in ALL_PORTS]
             + [t if t.startswith("/") else f"{ns}/{t}" for t in EXTRA_TOPICS])
@@ -167,11 +167,11 @@ def run_twin(scenario: Scenario, *, bag_dir: Optional[Path] = None, record: bool
 def _run_twin(scenario: Scenario, *, bag_dir, record, processes, rate, domain_id, compression, log,
               timeout_s, parameters, topics, exclude_topics, rcl_args) -> RunReport:
     from .guard import interrupt
-    from .lockstep import DEFAULT_WINDOW_STEPS
-    from .monitor_node import MonitorNode
-    from .probe import PortProbe
-    from .recorder import RecorderNode
-    from .runtime import TwinSpec, run_in_process, run_multiprocess
+    from mgs_twin.lockstep.protocol import DEFAULT_WINDOW_STEPS
+    from mgs_twin.diagnosis.monitor_node import MonitorNode
+    from mgs_twin.lockstep.probe import PortProbe
+    from mgs_twin.recording.recorder import RecorderNode
+    from mgs_twin.lockstep.runtime import TwinSpec, run_in_process, run_multiprocess
 
     listeners = {"monitor": MONITOR_PORTS, "state": ("drivetrain",)}
     selected = None
@@ -179,7 +179,7 @@ def _run_twin(scenario: Scenario, *, bag_dir, record, processes, rate, domain_id
         if not record:
             raise ValueError("--topics / --exclude-topics choose what is recorded: not with --no-bag")
         selected = select_recorded_topics(topics, exclude_topics)
-    from .conversions import PORTS
+    from mgs_twin.wire.conversions import PORTS
     rec_ports = ALL_PORTS if selected is None else tuple(
         p for p in ALL_PORTS if f"/mgs/{PORTS[p].topic}" in selected)
     # a recorder that writes no per-step topic still paces the run on one (it writes none of it)
@@ -268,7 +268,7 @@ def diagnose_bag(bag_dir: Path, out_dir: Optional[Path] = None, figures: bool = 
     """Run the monitor over a bag offline (no ROS graph) and write ``report.json``
     (and ``report.png``) into ``out_dir`` (default: the bag folder)."""
     from .bag import info, read_messages
-    from .conversions import PORTS, type_name
+    from mgs_twin.wire.conversions import PORTS, type_name
 
     bag_dir = Path(bag_dir)
     bi = info(bag_dir)
@@ -305,7 +305,7 @@ def diagnose_bag(bag_dir: Path, out_dir: Optional[Path] = None, figures: bool = 
     out_dir.mkdir(parents=True, exist_ok=True)
     (out_dir / "report.json").write_text(json.dumps(report, indent=1, default=float))
     if figures:
-        from .report import write_figure
+        from mgs_twin.diagnosis.report import write_figure
         write_figure(bag_dir, results, out_dir / "report.png")
     log(report["summary"])
     log(f"report written to {out_dir / 'report.json'}" + (f" and {out_dir / 'report.png'}" if figures else ""))

@@ -137,7 +137,7 @@ def _parser() -> argparse.ArgumentParser:
     s.add_argument("--duration", type=float, default=2.0, help="simulated seconds per run")
 
     sub.add_parser("scenarios", help="list the shipped scenarios")
-    from .live_cli import add_live_parsers
+    from mgs_twin.live.command import add_live_parsers
     add_live_parsers(sub)
     return ap
 
@@ -145,7 +145,7 @@ def _parser() -> argparse.ArgumentParser:
 def _run(a) -> int:
     from .api import run_twin
     from .bag import BagError
-    from .monitoring import summarize
+    from mgs_twin.diagnosis.monitoring import summarize
     from .config import ParameterError, check_parameter_file
     from .scenario import ScenarioError, load_scenario
     try:
@@ -311,7 +311,7 @@ def _dispatch(a) -> int:
     if a.verb == "up":
         return _up(a)
     if a.verb in ("live", "rig-emulator"):
-        from .live_cli import main_live
+        from mgs_twin.live.command import main_live
         return main_live(a)
     if a.verb == "scenarios":
         from .scenario import available_scenarios, load_scenario
@@ -343,7 +343,7 @@ def _dispatch(a) -> int:
             print(format_recovery(recover(a.bag, keep_original=a.keep_original)))
             return 0
         if a.verb == "replay":
-            from .replay import PlayOptions, format_report, replay_bag
+            from mgs_twin.recording.replay import PlayOptions, format_report, replay_bag
             opts = PlayOptions(rate=a.rate, clock_hz=a.clock, clock_each_message=a.clock_topics_all,
                                topics=a.topics, remap=a.remap, loop=a.loop,
                                start_offset_s=a.start_offset, playback_duration_s=a.playback_duration,
@@ -354,12 +354,12 @@ def _dispatch(a) -> int:
             print(format_report(played), flush=True)
             return 1 if played.unconfirmed else 0
         if a.verb == "rerun":
-            from .rerun import format_rerun, rerun_bag
+            from mgs_twin.recording.rerun import format_rerun, rerun_bag
             rep = rerun_bag(a.bag)
             print(format_rerun(rep))
             return 0 if rep.agrees else 1
         if a.verb == "sweep":
-            from .baselines import shipped_dir, sweep
+            from mgs_twin.diagnosis.baselines import shipped_dir, sweep
             sweep(a.out or shipped_dir(), duration_s=a.duration)
             return 0
     except (BagError, ValueError, FileNotFoundError) as exc:

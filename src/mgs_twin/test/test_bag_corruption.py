@@ -50,10 +50,10 @@ STEP_PORTS = ("command", "drive", "drivetrain", "vibration")
 def _twin_bag(bag_dir: Path, compression: str, duration_s: float = 0.12) -> None:
     """A twin bag of ``duration_s`` from a batch run (no ROS), chunks of 40 messages."""
     from mgs_twin.api import software_version
-    from mgs_twin.conversions import PORTS, type_name
+    from mgs_twin.wire.conversions import PORTS, type_name
     from mgs_twin.physics import build
     from mgs_twin.scenario import load_scenario
-    from mgs_twin.schedule import run_batch
+    from mgs_twin.lockstep.schedule import run_batch
 
     scenario = load_scenario("default").with_overrides(duration_s=duration_s)
     models = [build(n, scenario) for n in ("controller", "motor", "gearbox")]
@@ -316,7 +316,7 @@ def _flip(path: Path, at: int) -> None:
 def test_replay_of_damaged_and_recovered_bags(intact, tally, tmp_path):
     """``mgs replay`` of a damaged bag: a named error (rc 2) or a playback, never a
     traceback; after recover it plays every salvaged message."""
-    from mgs_twin.domain import private_domain
+    from mgs_twin.lockstep.domain import private_domain
 
     src = intact["none"]
     name = f"{src.name}_0.mcap"

@@ -1,10 +1,10 @@
-"""The ideal-detector bound of mgs_twin.detectability against a Monte-Carlo matched filter."""
+"""The ideal-detector bound of mgs_twin.diagnosis.detectability against a Monte-Carlo matched filter."""
 import math
 
 import numpy as np
 import pytest
 
-from mgs_twin.detectability import CurrentSignature, required_deflection
+from mgs_twin.diagnosis.detectability import CurrentSignature, required_deflection
 
 
 def _signature(norm: float) -> CurrentSignature:

@@ -12,7 +12,7 @@ domain; the small file itself stays for the next run to reuse.  A second run is
 refused before any node starts with :class:`DomainInUseError`:
 "ROS domain 7 is in use by run 'default' (pid 1234, ...)".
 
-(:func:`mgs_twin.domain.private_domain` hands test processes distinct domains by
+(:func:`mgs_twin.lockstep.domain.private_domain` hands test processes distinct domains by
 loopback ports; this lock is what makes two runs *inside* one domain impossible.)
 """
 from __future__ import annotations

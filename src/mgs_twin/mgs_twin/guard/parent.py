@@ -1,6 +1,6 @@
 """Participants that never outlive their coordinator (issue 14, item 7).
 
-A participant process of ``mgs run --processes`` (:mod:`mgs_twin.participant_main`)
+A participant process of ``mgs run --processes`` (:mod:`mgs_twin.lockstep.participant_main`)
 leaves, cleanly and within seconds, whichever way its coordinator goes:
 
 * the coordinator's process dies (any signal, SIGKILL included): the kernel

@@ -9,5 +9,5 @@ analysis   windows of whole reference-shaft revolutions in the order domain -> i
 reference  the healthy reference learned from a rig's own recordings, and the diagnosis against it
 
 The rig's description (gearbox, speed source, channels, recording format) is
-:mod:`mgs_twin.rig_config`.
+:mod:`mgs_twin.rig.config`.
 """

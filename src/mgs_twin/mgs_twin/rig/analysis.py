@@ -33,7 +33,7 @@ from mgs_monitor.signals import difference_signal, resample_to_angle, tsa
 from mgs_monitor.speed import (AngleTrack, SpeedEstimateError, angle_from_nominal, angle_from_tacho,
                                angle_from_vibration)
 
-from ..rig_config import RigConfig
+from mgs_twin.rig.config import RigConfig
 from .recording import RecordingError, RigRecording
 
 __all__ = ["AnalysisParams", "RigWindow", "angle_track", "analyse", "channels_of", "base_name"]

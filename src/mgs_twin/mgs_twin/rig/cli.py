@@ -48,7 +48,7 @@ def add_diagnose_options(d) -> None:
 
 def _errors():
     from ..bag import BagError
-    from ..rig_config import RigConfigError
+    from mgs_twin.rig.config import RigConfigError
     from .importer import ImportError_
     from .recording import RecordingError
     from .reference import ReferenceError
@@ -60,7 +60,7 @@ def _errors():
 def rig_of(rig_name: Optional[str], bag: Path):
     """The rig config named, or the one ``mgs bag import`` stored in the bag."""
     from ..bag import info
-    from ..rig_config import load_rig_config, parse_rig_config
+    from mgs_twin.rig.config import load_rig_config, parse_rig_config
     from .importer import METADATA_NAME
     if rig_name is not None:
         return load_rig_config(rig_name)
@@ -100,7 +100,7 @@ def main_rig(a) -> int:
     """Run a rig verb; returns the exit code (bad input: a message on stderr, 2)."""
     try:
         if a.verb == "bag" and a.bag_verb == "import":
-            from ..rig_config import load_rig_config
+            from mgs_twin.rig.config import load_rig_config
             from .importer import import_files
             import_files(a.files, load_rig_config(a.rig), a.out, sample_rate=a.sample_rate, load=a.load)
             return 0

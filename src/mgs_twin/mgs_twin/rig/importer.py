@@ -37,7 +37,7 @@ from typing import Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 
-from ..rig_config import RigConfig, RigConfigError
+from mgs_twin.rig.config import RigConfig, RigConfigError
 
 __all__ = ["ImportError_", "ImportReport", "read_daq_file", "import_files", "VIBRATION_TOPIC", "LOAD_TOPIC",
            "METADATA_NAME"]
@@ -157,7 +157,7 @@ def _channel_data(path: Path, cols: Dict[str, np.ndarray], rig: RigConfig) -> np
     out = []
     extra = speed_channel(rig)
     if extra is not None:
-        from ..rig_config import Channel
+        from mgs_twin.rig.config import Channel
         chans = list(rig.vibration_channels) + [Channel(extra, rig.speed.column, "speed signal",
                                                         "V" if extra == "tacho" else "rad", 1.0)]
     else:
@@ -211,9 +211,9 @@ def import_files(files: Sequence[Path], rig: RigConfig, bag_dir: Path, *, sample
     value; nothing is written before every file has been read and checked.
     """
     from ..bag import BagWriter
-    from ..conversions import encode_vibration
+    from mgs_twin.wire.conversions import encode_vibration
     from mgs_gearbox.ports import VibrationFrame
-    from ..cdr import Codec
+    from mgs_twin.wire.cdr import Codec
 
     if not files:
         raise ImportError_("no file to import")

@@ -58,8 +58,8 @@ def is_rig_bag(bag_dir: Path) -> bool:
 def read_rig_bag(bag_dir: Path, topic: str = VIBRATION_TOPIC) -> RigRecording:
     """Read ``topic`` (VibrationFrame) and ``/rig/load`` of a rig bag (module docstring)."""
     from ..bag import info, read_messages
-    from ..cdr import Codec
-    from ..conversions import decode_vibration
+    from mgs_twin.wire.cdr import Codec
+    from mgs_twin.wire.conversions import decode_vibration
 
     bag_dir = Path(bag_dir)
     bi = info(bag_dir)

@@ -59,7 +59,7 @@ import numpy as np
 from mgs_monitor.diagnosis import ERROR, OK, UNKNOWN, WARN
 from mgs_monitor.indicators import FAULT_PREFIXES
 
-from ..rig_config import RigConfig
+from mgs_twin.rig.config import RigConfig
 from .analysis import AnalysisParams, RigWindow, analyse, base_name
 from .recording import RecordingError, read_rig_bag
 
@@ -427,7 +427,7 @@ def diagnose_rig_bag(bag_dir: Path, rig: RigConfig, reference: Path, *, channel:
     out.mkdir(parents=True, exist_ok=True)
     (out / "report.json").write_text(json.dumps(report, indent=1, default=float))
     if figures:
-        from ..report import write_rig_figure
+        from mgs_twin.diagnosis.report import write_rig_figure
         write_rig_figure(rec, rig, rig.speed.channel or ch.split(",")[0], track, verdicts, out / "report.png")
     n = len(verdicts)
     flagged = counts[WARN] + counts[ERROR]

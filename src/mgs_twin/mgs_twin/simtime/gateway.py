@@ -11,13 +11,13 @@ do for their external software: it owns ``/clock`` and advances it one
 exchange step at a time, only once every ordinary node's outputs for the
 step have arrived.  The contract a node may rely on is docs/external-nodes.md.
 
-How it fits the twin's own protocol (:mod:`mgs_twin.lockstep`): each
+How it fits the twin's own protocol (:mod:`mgs_twin.lockstep.protocol`): each
 ordinary node takes the place of one participant through a
 :class:`BridgeNode`, an ordinary lock-step participant on the process's
-:class:`~mgs_twin.lockstep.LocalBus` whose step k needs, besides its inputs
+:class:`~mgs_twin.lockstep.protocol.LocalBus` whose step k needs, besides its inputs
 stamped t_k, the node's answer for step k (the pseudo-input ``@ordinary``).
 The twin's participants that produce what ordinary nodes read are *gated*
-(:meth:`~mgs_twin.lockstep.ParticipantNode.gate`): they do not publish those
+(:meth:`~mgs_twin.lockstep.protocol.ParticipantNode.gate`): they do not publish those
 ports on their topics; the gateway takes the bytes off the bus and publishes
 them when their step is released.  Release of step k (t_k = k dt, k >= 1):
 
@@ -55,10 +55,10 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rosgraph_msgs.msg import Clock as ClockMsg
 from std_msgs.msg import Float64
 
-from ..conversions import PORTS, time_msg
-from ..lockstep import LocalBus, ParticipantNode, data_qos, steady_clock
+from mgs_twin.wire.conversions import PORTS, time_msg
+from mgs_twin.lockstep.protocol import LocalBus, ParticipantNode, data_qos, steady_clock
 from ..scenario import SCENARIO_PORTS
-from ..schedule import OperatingSchedule, ParticipantCore
+from mgs_twin.lockstep.schedule import OperatingSchedule, ParticipantCore
 from .spec import OPERATING_POINT_TOPICS, REPLY, OrdinaryNode, SimTimeError
 
 #: /clock: reliable writer (matches rclpy's best-effort, depth-1 reader and a recorder's reliable one).

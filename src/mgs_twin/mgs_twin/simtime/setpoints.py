@@ -13,7 +13,7 @@ topic                       scenario port     allowed (the scenario's limits)
 
 A value is applied at the next exchange-step boundary that no participant
 has passed when it is received, at the same step for every participant (an
-:class:`~mgs_twin.schedule.Event` added to every participant's schedule of
+:class:`~mgs_twin.lockstep.schedule.Event` added to every participant's schedule of
 this process; with participants in other processes, at the coordinator's
 horizon, carried in its next grant, the internal mechanism).  Each applied
 value is published as ``mgs_interfaces/ScenarioEvent`` on ``setpoint/applied``
@@ -37,9 +37,9 @@ from std_msgs.msg import Float64
 
 from mgs_interfaces.msg import ScenarioEvent
 
-from ..lockstep import CONTROL_QOS
+from mgs_twin.lockstep.protocol import CONTROL_QOS
 from ..scenario import MAX_BRAKE_NM, RATED_SPEED_RPM, RPM_TO_RAD_S
-from ..schedule import Event
+from mgs_twin.lockstep.schedule import Event
 
 #: topic (relative) -> (port, lower bound, upper bound, upper bound included, unit)
 SETPOINT_TOPICS = {
@@ -65,10 +65,10 @@ class SetpointNode(Node):
     Parameters
     ----------
     cores : callable
-        Returns the :class:`~mgs_twin.schedule.ParticipantCore` of every
+        Returns the :class:`~mgs_twin.lockstep.schedule.ParticipantCore` of every
         participant, when all run in this process; None otherwise.
     coordinator : callable
-        Returns the :class:`~mgs_twin.lockstep.CoordinatorNode` (its ``events``
+        Returns the :class:`~mgs_twin.lockstep.protocol.CoordinatorNode` (its ``events``
         list records what was applied; it carries the event when ``cores`` is None).
     """
 

@@ -62,7 +62,7 @@ class OrdinaryNode:
                                f"got {self.step_timeout_s!r}")
         ins = tuple(self.inputs if self.inputs is not None else default_inputs)
         outs = tuple(self.outputs if self.outputs is not None else default_outputs)
-        from ..conversions import PORTS
+        from mgs_twin.wire.conversions import PORTS
         bad = [p for p in ins if p not in PORTS and p not in SCENARIO_PORTS] + [p for p in outs if p not in PORTS]
         if bad:
             raise SimTimeError(f"ordinary node {self.node or '?'}: unknown ports {bad}; topic ports "

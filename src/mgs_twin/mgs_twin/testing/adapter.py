@@ -1,18 +1,18 @@
 """Bring-your-own node: put your own code in place of one of the twin's participants.
 
 The twin's participants ("controller", "motor", "gearbox") are pure models
-stepped by the lock-step protocol (:mod:`mgs_twin.lockstep`): at step k a
+stepped by the lock-step protocol (:mod:`mgs_twin.lockstep.protocol`): at step k a
 participant holds its inputs stamped t_k, advances to t_{k+1} and publishes
 its outputs stamped t_{k+1}; the coordinator grants how far it may go.  Your
 code joins the same protocol, so the twin waits for it like for any
 participant and a test of it is deterministic.  Two ways to write it:
 
-1. A *SteppedModel*-like object (``mgs_twin/model.py``): attributes
+1. A *SteppedModel*-like object (``mgs_twin/lockstep/model.py``): attributes
    ``name``, ``inputs``, ``outputs`` and methods ``initial_state()``,
    ``initial_outputs(state)``, ``step(state, inputs, t_ns, dt_ns) ->
    (state, outputs)``.  It is wrapped in a
-   :class:`mgs_twin.schedule.ParticipantCore` and a
-   :class:`mgs_twin.lockstep.ParticipantNode` unchanged.
+   :class:`mgs_twin.lockstep.schedule.ParticipantCore` and a
+   :class:`mgs_twin.lockstep.protocol.ParticipantNode` unchanged.
 2. A step callback, with the :func:`lockstep_participant` decorator::
 
        @lockstep_participant("controller", inputs=("drivetrain", "speed_ref"),
@@ -33,7 +33,7 @@ In the test's process, pass the object to the harness
 real executable), call :func:`run_participant` there: it reads the twin's
 wiring from the file named by the environment variable ``MGS_TWIN_WIRING``
 and the domain from ``ROS_DOMAIN_ID`` (both set by ``TwinHandle.env()`` /
-``TwinHandle.spawn()``), and spins one :class:`~mgs_twin.lockstep.ParticipantNode`
+``TwinHandle.spawn()``), and spins one :class:`~mgs_twin.lockstep.protocol.ParticipantNode`
 until the coordinator stops the run.  The coordinator only needs the node's
 ``lockstep/progress`` reports, so it does not matter which process it is in.
 
@@ -118,13 +118,13 @@ class External:
 
 def check_model(model: Any, name: Optional[str] = None) -> None:
     """Raise :class:`AdapterError` naming what ``model`` lacks to be a participant."""
-    from ..conversions import PORTS
+    from mgs_twin.wire.conversions import PORTS
     from ..scenario import SCENARIO_PORTS
     missing = [a for a in ("name", "inputs", "outputs", "initial_state", "initial_outputs", "step")
                if not hasattr(model, a)]
     if missing:
         raise AdapterError(f"{type(model).__name__} is not a participant model: it lacks {missing} "
-                           f"(see mgs_twin/model.py, or use mgs_twin.testing.lockstep_participant)")
+                           f"(see mgs_twin/lockstep/model.py, or use mgs_twin.testing.lockstep_participant)")
     if name is not None and model.name != name:
         raise AdapterError(f"the model given for participant {name!r} is named {model.name!r}")
     bad_out = [p for p in model.outputs if p not in PORTS]
@@ -161,11 +161,11 @@ def expected_subscribers(outputs: Sequence[str], ports: Mapping[str, Tuple[Seque
 def make_node(model: Any, scenario, ports: Mapping[str, Tuple[Sequence[str], Sequence[str]]],
               listeners: Mapping[str, Sequence[str]], *, namespace: str = "mgs", context=None,
               window_steps: Optional[int] = None):
-    """The :class:`~mgs_twin.lockstep.ParticipantNode` that steps ``model`` in the twin
+    """The :class:`~mgs_twin.lockstep.protocol.ParticipantNode` that steps ``model`` in the twin
     whose participants have ``ports`` (name -> (inputs, outputs))."""
-    from ..lockstep import DEFAULT_WINDOW_STEPS, ParticipantNode
+    from mgs_twin.lockstep.protocol import DEFAULT_WINDOW_STEPS, ParticipantNode
     from ..scenario import SCENARIO_PORTS
-    from ..schedule import OperatingSchedule, ParticipantCore
+    from mgs_twin.lockstep.schedule import OperatingSchedule, ParticipantCore
     check_model(model)
     if model.name not in ports:
         raise AdapterError(f"the twin has no participant {model.name!r}; it has {sorted(ports)}")
@@ -194,7 +194,7 @@ def run_participant(model: Any, wiring: Optional[os.PathLike] = None, *,
     import rclpy
     from rclpy.experimental import EventsExecutor
 
-    from ..runtime import TwinSpec
+    from mgs_twin.lockstep.runtime import TwinSpec
 
     path = wiring if wiring is not None else os.environ.get(WIRING_ENV)
     if not path:

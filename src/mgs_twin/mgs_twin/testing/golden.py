@@ -64,7 +64,7 @@ def compare_bags(actual, golden, topics: Optional[Sequence[str]] = None, *, atol
     (default: every topic of the golden bag)."""
     from ..bag.info import info
     from ..bag.reader import read_messages
-    from ..rerun import _Decoders
+    from mgs_twin.recording.rerun import _Decoders
 
     a_info, g_info = info(Path(actual)), info(Path(golden))
     names = list(topics) if topics is not None else sorted(g_info.topics)

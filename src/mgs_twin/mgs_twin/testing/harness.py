@@ -1,16 +1,16 @@
 """The handle a test drives the twin with: :class:`TwinHandle`.
 
-A handle owns one twin over ROS 2 in this process (:class:`mgs_twin.runtime.Twin`,
+A handle owns one twin over ROS 2 in this process (:class:`mgs_twin.lockstep.runtime.Twin`,
 its own ``rclpy.Context``) on its own ROS domain
-(:func:`mgs_twin.domain.private_domain`), paused: simulated time advances
+(:func:`mgs_twin.lockstep.domain.private_domain`), paused: simulated time advances
 only when the test asks (``step``, ``run_until``, ``run_for``), through the
 coordinator's horizon (``CoordinatorNode.step``).  Set-points change at run
 time through coordinator events, effective at the current horizon, so every
 participant sees the change at the same step and a test is deterministic.
 
-Every port message is kept as bytes by a :class:`mgs_twin.probe.PortProbe`
+Every port message is kept as bytes by a :class:`mgs_twin.lockstep.probe.PortProbe`
 (declared as a listener, so producers wait for it) and decoded on demand
-with ``conversions.PORTS[port].decode``; a :class:`mgs_twin.recorder.RecorderNode`
+with ``conversions.PORTS[port].decode``; a :class:`mgs_twin.recording.recorder.RecorderNode`
 writes the run into a rosbag2-compatible MCAP bag under the handle's
 temporary folder (the pytest plugin keeps it when the test fails).
 
@@ -57,7 +57,7 @@ class HarnessError(ValueError):
 
 def _resolve_port(name: str) -> str:
     """A port name (``drivetrain``) or its topic (``gearbox/state``, ``/mgs/gearbox/state``)."""
-    from ..conversions import PORTS
+    from mgs_twin.wire.conversions import PORTS
     if name in PORTS:
         return name
     for p, spec in PORTS.items():
@@ -87,7 +87,7 @@ class TwinHandle:
         ``"external"`` / :class:`~mgs_twin.testing.adapter.External` for a node
         in another process (start it with :meth:`spawn`, or with :meth:`env`).
     physics : "full" or "trivial"
-        The twin's own models (``mgs_twin.participants``).
+        The twin's own models (``mgs_twin.lockstep.participants``).
     ports : sequence of str, optional
         Ports (or topics) the test reads; default all the twin publishes.
     record : bool
@@ -109,10 +109,10 @@ class TwinHandle:
                  startup_timeout_s: float = 10.0, stall_timeout_s: float = 3.0,
                  domain_id: Optional[int] = None, workdir: Optional[os.PathLike] = None,
                  **overrides: Any):
-        from ..participants import PHYSICS, build_models
-        from ..runtime import TwinSpec
+        from mgs_twin.lockstep.participants import PHYSICS, build_models
+        from mgs_twin.lockstep.runtime import TwinSpec
         from ..scenario import Scenario, load_scenario
-        from ..schedule import wire
+        from mgs_twin.lockstep.schedule import wire
 
         self._stack = contextlib.ExitStack()      # the ROS domain: released by close()
         self._tmp = contextlib.ExitStack()        # the temporary folder: removed by discard()
@@ -287,7 +287,7 @@ class TwinHandle:
         if self.closed:
             raise TwinError("the twin was closed")
         if self.twin is None:
-            from ..runtime import Twin
+            from mgs_twin.lockstep.runtime import Twin
             stall = self.stall_timeout_s
             if self.ordinary:   # the gateway names a silent node before the coordinator's stall check
                 stall = max(stall, max(d.step_timeout_s for d in self.ordinary.values()) + 1.0)
@@ -300,8 +300,8 @@ class TwinHandle:
         return self
 
     def _nodes(self, ctx) -> List[Any]:
-        from ..probe import PortProbe
-        from ..recorder import RecorderNode
+        from mgs_twin.lockstep.probe import PortProbe
+        from mgs_twin.recording.recorder import RecorderNode
         from .adapter import make_node
         bus = None
         if self.ordinary:       # every participant here, on one bus; the gateway owns /clock
@@ -520,7 +520,7 @@ class TwinHandle:
         """Every message of ``port`` up to ``end_s`` (default: the current time), decoded:
         [(stamp [ns], value), ...] in stamp order.  Runs the twin on to ``end_s`` first
         if it is not there yet, as :meth:`collect` does."""
-        from ..conversions import PORTS
+        from mgs_twin.wire.conversions import PORTS
         p = self._port(port)
         if end_s is not None and end_s > self.t + 1e-12:
             self.run_until(end_s)
@@ -532,12 +532,12 @@ class TwinHandle:
                 if hi is None or s <= hi]
 
     def diagnosis(self, end_s: Optional[float] = None) -> List[Dict[str, Any]]:
-        """The twin's condition monitor (``mgs_twin.monitoring.default_monitor``) over what
+        """The twin's condition monitor (``mgs_twin.diagnosis.monitoring.default_monitor``) over what
         the twin produced up to ``end_s`` (runs on to it first): one dict per analysis
         window (``t_start_s``, ``t_end_s``, ``indicators``, ``levels`` per subsystem,
         ``reasons``), as ``mgs diagnose`` reports them.  Needs the ports
         ``drivetrain``, ``drive`` and ``vibration`` (the default ``ports``)."""
-        from ..monitoring import default_monitor, feed, result_to_dict
+        from mgs_twin.diagnosis.monitoring import default_monitor, feed, result_to_dict
         need = ("drivetrain", "drive", "vibration")
         lacking = [p for p in need if p not in self.ports]
         if lacking:
@@ -559,7 +559,7 @@ class TwinHandle:
 
     def latest(self, port: str) -> Any:
         """The value of the latest message of ``port`` (its port value type)."""
-        from ..conversions import PORTS
+        from mgs_twin.wire.conversions import PORTS
         p = self._port(port)
         got = self.probe.received[p] if self.twin is not None else []
         if not got:
@@ -690,12 +690,12 @@ def _replaced_text(handle: "TwinHandle") -> str:
 
 def _is_builtin(model: Any) -> bool:
     mod = type(model).__module__
-    return mod.startswith(("mgs_controller", "mgs_motor", "mgs_gearbox", "mgs_twin.trivial"))
+    return mod.startswith(("mgs_controller", "mgs_motor", "mgs_gearbox", "mgs_twin.lockstep.trivial"))
 
 
 @contextlib.contextmanager
 def _private_domain():
-    from ..domain import private_domain
+    from mgs_twin.lockstep.domain import private_domain
     with private_domain() as d:
         yield d
 
@@ -711,7 +711,7 @@ def _to_arrays(port: str, msgs: List[Tuple[int, Any]], lo: int, hi: int) -> Dict
             out[n] = np.array([getattr(v, n) for _, v in sel], dtype=np.float64)
         return out
     if port == "drive":
-        from ..conversions import _DRIVE_ARRAYS
+        from mgs_twin.wire.conversions import _DRIVE_ARRAYS
         ts, cols = [], {n: [] for n in _DRIVE_ARRAYS}
         for _, v in msgs:
             t = v.t0_ns + v.sample_period_ns * np.arange(len(v.i_q), dtype=np.int64)

@@ -29,10 +29,10 @@ import numpy as np
 from mgs_monitor.baseline import BaselineTable, CrackCalibration, load_baseline_table
 from mgs_monitor.monitor import ConditionMonitor, MonitorParams, WindowResult
 
-from .monitoring import DEFAULT_NOISE, MONITOR_PORTS, SensorNoise, feed
-from .participants import build_models
-from .scenario import RPM_TO_RAD_S, Scenario, parse_scenario
-from .schedule import run_batch
+from mgs_twin.diagnosis.monitoring import DEFAULT_NOISE, MONITOR_PORTS, SensorNoise, feed
+from mgs_twin.lockstep.participants import build_models
+from mgs_twin.scenario import RPM_TO_RAD_S, Scenario, parse_scenario
+from mgs_twin.lockstep.schedule import run_batch
 
 BASELINE_FILE = "healthy_baseline.json"
 CALIBRATION_FILE = "crack_calibration.json"
@@ -45,7 +45,7 @@ CAL_MIN_SIGMA = 3.0
 
 
 def shipped_dir() -> Path:
-    return Path(__file__).resolve().parents[3] / "ros2_ws" / "baselines"
+    return Path(__file__).resolve().parents[4] / "ros2_ws" / "baselines"
 
 
 def load_shipped(folder: Optional[Path] = None) -> Tuple[Optional[BaselineTable], List[CrackCalibration]]:

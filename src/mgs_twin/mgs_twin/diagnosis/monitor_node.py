@@ -1,8 +1,8 @@
 """The monitor node: condition indicators and /diagnostics from the twin's messages.
 
-A :class:`~mgs_twin.lockstep.ListenerNode` (the run never outruns it); it
+A :class:`~mgs_twin.lockstep.protocol.ListenerNode` (the run never outruns it); it
 feeds the pure :class:`mgs_monitor.monitor.ConditionMonitor` exactly as the
-offline analysis of a bag does (:mod:`mgs_twin.monitoring`) and publishes,
+offline analysis of a bag does (:mod:`mgs_twin.diagnosis.monitoring`) and publishes,
 once per analysis window, ``monitor/indicators``
 (mgs_interfaces/ConditionIndicators) and ``/diagnostics``
 (diagnostic_msgs/DiagnosticArray), stamped with the window's end in
@@ -20,11 +20,11 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from mgs_interfaces.msg import ConditionIndicators
 from mgs_monitor.monitor import ConditionMonitor, WindowResult
 
-from .conversions import time_msg
+from mgs_twin.wire.conversions import time_msg
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from .lockstep import DEFAULT_WINDOW_STEPS, ListenerNode
-from .monitoring import DEFAULT_NOISE, MONITOR_PORTS, SensorNoise, default_monitor, feed
+from mgs_twin.lockstep.protocol import DEFAULT_WINDOW_STEPS, ListenerNode
+from mgs_twin.diagnosis.monitoring import DEFAULT_NOISE, MONITOR_PORTS, SensorNoise, default_monitor, feed
 
 #: QoS of monitor/indicators and /diagnostics (module docstring).
 MONITOR_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000, reliability=ReliabilityPolicy.RELIABLE,

@@ -1,6 +1,6 @@
-"""One participant in its own process: ``python -m mgs_twin.participant_main SPEC.json|- NAME``.
+"""One participant in its own process: ``python -m mgs_twin.lockstep.participant_main SPEC.json|- NAME``.
 
-Started by :func:`mgs_twin.runtime.run_multiprocess`, which writes the twin's
+Started by :func:`mgs_twin.lockstep.runtime.run_multiprocess`, which writes the twin's
 specification (one JSON line) to its stdin (``-``) and holds that pipe open for
 the run; the domain comes from ROS_DOMAIN_ID.  The participant never outlives
 its coordinator (:mod:`mgs_twin.guard.parent`).  Exit codes: 0 the coordinator
@@ -40,9 +40,9 @@ from rclpy.experimental import EventsExecutor
 from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
 
-from .guard import parent as _parent
-from .lockstep import steady_clock
-from .runtime import TwinSpec, make_participant_nodes
+from mgs_twin.guard import parent as _parent
+from mgs_twin.lockstep.protocol import steady_clock
+from mgs_twin.lockstep.runtime import TwinSpec, make_participant_nodes
 
 NO_COORDINATOR_S = 60.0
 

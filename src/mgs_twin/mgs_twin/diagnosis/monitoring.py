@@ -3,7 +3,7 @@
 The monitor node and ``mgs diagnose BAG`` both call :func:`feed` in stamp
 order with the same port values — the node with the models' own values in
 the twin's process (or decoded from the topic elsewhere), ``mgs diagnose``
-with the bag's bytes decoded by the same codec (:mod:`mgs_twin.conversions`,
+with the bag's bytes decoded by the same codec (:mod:`mgs_twin.wire.conversions`,
 which round-trips exactly) — so a live run and the analysis of its bag give
 the same indicators.
 
@@ -48,7 +48,7 @@ from typing import Any, Dict, List, Optional
 import numpy as np
 from mgs_monitor.monitor import ConditionMonitor, MonitorParams, WindowResult
 
-from .conversions import PORTS
+from mgs_twin.wire.conversions import PORTS
 
 #: Ports the monitor reads.
 MONITOR_PORTS = ("drive", "drivetrain", "vibration")
@@ -149,7 +149,7 @@ def feed_bytes(monitor: ConditionMonitor, port: str, data: bytes,
 
 def default_monitor() -> ConditionMonitor:
     """The monitor with the shipped healthy baseline and crack calibration, when present."""
-    from .baselines import load_shipped
+    from mgs_twin.diagnosis.baselines import load_shipped
     table, calibrations = load_shipped()
     return ConditionMonitor(MonitorParams(), baseline=table, calibrations=calibrations)
 

@@ -85,8 +85,8 @@ from rosgraph_msgs.msg import Clock
 from mgs_interfaces.srv import Seek
 from std_srvs.srv import Trigger
 
-from .bag import BagMessage, UnknownTypeError, info, message_class, read_messages
-from .conversions import time_msg, time_ns
+from mgs_twin.bag import BagMessage, UnknownTypeError, info, message_class, read_messages
+from mgs_twin.wire.conversions import time_msg, time_ns
 
 #: Default rate of ``--clock`` without a value [Hz] (ros2 bag play's default).
 DEFAULT_CLOCK_HZ = 40.0

@@ -2,27 +2,27 @@
 
 ``physics="full"`` is the twin: the speed loop (mgs_controller), the drive
 (mgs_motor) and the drivetrain (mgs_gearbox).  ``physics="trivial"`` swaps
-in the trivial models of :mod:`mgs_twin.trivial` to measure or test the
+in the trivial models of :mod:`mgs_twin.lockstep.trivial` to measure or test the
 protocol alone.
 """
 from __future__ import annotations
 
 from typing import Any, Callable, Dict, List, Mapping, Optional, Sequence
 
-from .scenario import Scenario
+from mgs_twin.scenario import Scenario
 
 KNOWN_PARTICIPANTS = ("controller", "motor", "gearbox")
 PHYSICS = ("full", "trivial")
 
 
 def _trivial(name: str, scenario: Scenario, overrides=None):
-    from . import trivial
+    from mgs_twin.lockstep.protocol import trivial
     return {"controller": trivial.TrivialController, "motor": trivial.TrivialDrive,
             "gearbox": trivial.TrivialGearbox}[name]()
 
 
 def _full(name: str, scenario: Scenario, overrides=None):
-    from . import physics
+    from mgs_twin import physics
     return physics.build(name, scenario, overrides)
 
 
@@ -38,6 +38,6 @@ def build_models(names: Sequence[str], scenario: Scenario, physics: str = "full"
     make = _trivial if physics == "trivial" else _full
     parameters = parameters or {}
     if physics == "full" and parameters:
-        from .physics import check_consistency
+        from mgs_twin.physics import check_consistency
         check_consistency(scenario, parameters)
     return [make(n, scenario, parameters.get(n)) for n in names]

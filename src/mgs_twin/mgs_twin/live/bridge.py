@@ -4,12 +4,12 @@ What runs (one process, one ``EventsExecutor`` in one thread, :class:`LiveTwin`)
 
 * the full twin (controller, motor, gearbox: the healthy prediction) paced
   to the wall clock (``CoordinatorNode`` pacing ``"realtime"``, rate 1);
-* the twin's monitor (:class:`~mgs_twin.monitor_node.MonitorNode`) on the
+* the twin's monitor (:class:`~mgs_twin.diagnosis.monitor_node.MonitorNode`) on the
   prediction, publishing ``mgs/<subsystem>`` on ``/diagnostics``;
 * the recorder (:class:`LiveRecorderNode`, a RecorderNode that also writes
   the ``mgs_live`` metadata record at the end) for the twin's ports;
 * the rig bridge (:class:`RigBridgeNode`): subscribes to the rig's topics
-  (:mod:`mgs_twin.rig_config`), converts them to SI, rejects garbage
+  (:mod:`mgs_twin.rig.config`), converts them to SI, rejects garbage
   (counted, never followed), feeds a second ConditionMonitor with the rig's
   signals (the same indicators, the same healthy baseline table), records
   the rig's messages as they came off the wire into the same bag, makes the
@@ -131,14 +131,14 @@ from rclpy.serialization import deserialize_message
 
 from mgs_monitor.monitor import ConditionMonitor, WindowResult
 
-from .bag import QosProfileSpec, message_class
-from .cdr import Codec
-from .guard import interrupt
-from .conversions import PORTS, time_msg, time_ns
-from .lockstep import CONTROL_QOS, steady_clock
-from .recorder import RecorderNode
-from .runtime import Twin
-from .rig_config import RigConfig, SignalConfig
+from mgs_twin.bag import QosProfileSpec, message_class
+from mgs_twin.wire.cdr import Codec
+from mgs_twin.guard import interrupt
+from mgs_twin.wire.conversions import PORTS, time_msg, time_ns
+from mgs_twin.lockstep.protocol import CONTROL_QOS, steady_clock
+from mgs_twin.recording.recorder import RecorderNode
+from mgs_twin.lockstep.runtime import Twin
+from mgs_twin.rig.config import RigConfig, SignalConfig
 
 NS = 1_000_000_000
 OK, WARN, ERROR, STALE = 0, 1, 2, 3
@@ -160,7 +160,7 @@ SPEED_MISMATCH_S = 3.0
 CONFIRM_WINDOWS = 3
 #: reliable, 2 s of the 1 kHz encoder: a busy moment of the executor loses nothing.
 RIG_QOS = QoSProfile(depth=2000, reliability=ReliabilityPolicy.RELIABLE)
-#: common rig types decoded by generated CDR decoders (mgs_twin.cdr; ~10x cheaper than
+#: common rig types decoded by generated CDR decoders (mgs_twin.wire.cdr; ~10x cheaper than
 #: rclpy deserialisation): std_msgs/Header = builtin_interfaces/Time + string frame_id.
 _FAST = {
     "sensor_msgs/msg/JointState": Codec([("stamp", "time"), ("frame_id", "string"), ("name", "string[]"),
@@ -738,7 +738,7 @@ class RigBridgeNode(Node):
             self._mismatch_since = now
         if now - self._mismatch_since < SPEED_MISMATCH_S or self.unit_warning:
             return
-        from .rig_config import UNITS
+        from mgs_twin.rig.config import UNITS
         sig = self.config.signals["shaft"]
         fits = [u for u, f in UNITS["speed"].items() if u != sig.unit and abs(ratio * f / sig.scale - 1) < 0.05]
         ref_rpm, meas_rpm = ref[1] * 60 / (2 * math.pi), ratio * ref[1] * 60 / (2 * math.pi)
@@ -786,7 +786,7 @@ class LiveRecorderNode(RecorderNode):
 
 
 class LiveTwin(Twin):
-    """:class:`mgs_twin.runtime.Twin` built into an existing context and executor (where
+    """:class:`mgs_twin.lockstep.runtime.Twin` built into an existing context and executor (where
     the rig bridge already runs), so the bridge, the twin and its listeners share one
     EventsExecutor in one thread (a second executor in a thread measured 0.4-0.65x
     real time here: every lock-step hop then waits for the GIL)."""
@@ -859,7 +859,7 @@ def rig_monitor(config: RigConfig) -> ConditionMonitor:
     """The monitor of the rig's signals: the twin's parameters and shipped healthy
     baseline / crack calibration (the same indicators as the twin's monitor)."""
     from mgs_monitor.monitor import MonitorParams
-    from .baselines import load_shipped
+    from mgs_twin.diagnosis.baselines import load_shipped
     table, calibrations = load_shipped()
     p = MonitorParams(require_vibration=config.get("vibration") is not None,
                       require_current=config.get("currents") is not None)
@@ -941,8 +941,8 @@ def run_live(config: RigConfig, *, bag_dir: Optional[Path] = None, record: bool 
     Ctrl-C); see the module docstring.  Raises LiveError / RigConfigError at start-up.
     A rig silent for ``rig_timeout_s`` ends the run as failed ("A rig that goes silent").
     The run holds its ROS domain (:mod:`mgs_twin.guard.domain_lock`)."""
-    from .guard.domain_lock import describe_run, domain_lock
-    from .guard.inputs import effective_domain
+    from mgs_twin.guard.domain_lock import describe_run, domain_lock
+    from mgs_twin.guard.inputs import effective_domain
     if not (math.isfinite(rig_timeout_s) and rig_timeout_s > 0):
         raise LiveError(f"--rig-timeout {rig_timeout_s!r} s must be positive")
     run = describe_run(f"live run beside rig {config.name!r} (mgs live)", bag=bag_dir if record else "none")
@@ -953,19 +953,19 @@ def run_live(config: RigConfig, *, bag_dir: Optional[Path] = None, record: bool 
 
 def _run_live(config: RigConfig, *, bag_dir, record, duration_s, domain_id, wait_s, lag_warn_s,
               rig_timeout_s, log) -> LiveReport:
-    from .api import ALL_PORTS, _params_yaml, software_version
-    from .lockstep import DEFAULT_WINDOW_STEPS
-    from .monitor_node import MonitorNode
-    from .monitoring import MONITOR_PORTS
-    from .runtime import TwinSpec
-    from .scenario import ScenarioError, load_scenario
+    from mgs_twin.api import ALL_PORTS, _params_yaml, software_version
+    from mgs_twin.lockstep.protocol import DEFAULT_WINDOW_STEPS
+    from mgs_twin.diagnosis.monitor_node import MonitorNode
+    from mgs_twin.diagnosis.monitoring import MONITOR_PORTS
+    from mgs_twin.lockstep.runtime import TwinSpec
+    from mgs_twin.scenario import ScenarioError, load_scenario
 
     mono0 = time.monotonic()
     if not (math.isfinite(duration_s) and duration_s >= 0):
         raise LiveError(f"duration {duration_s!r} s must be >= 0 (0: until Ctrl-C)")
     if record:
         bag_dir = Path(bag_dir) if bag_dir is not None else (
-            Path(__file__).resolve().parents[3] / "bags" / f"live_{config.name}_{_dt.datetime.now():%Y%m%d_%H%M%S}")
+            Path(__file__).resolve().parents[4] / "bags" / f"live_{config.name}_{_dt.datetime.now():%Y%m%d_%H%M%S}")
         if bag_dir.exists() and any(bag_dir.iterdir()):
             raise FileExistsError(f"bag folder {bag_dir} exists and is not empty: choose another --bag")
     made: Dict[str, Any] = {}

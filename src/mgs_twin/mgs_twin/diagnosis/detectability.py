@@ -1,6 +1,6 @@
 """How much of a crack the motor current carries: the ideal detector's bound (pure, no ROS).
 
-Two noise-free batch runs of one scenario (mgs_twin.schedule.run_batch, the
+Two noise-free batch runs of one scenario (mgs_twin.lockstep.schedule.run_batch, the
 same models and schedule as a ROS run), healthy and with the pinion crack,
 give the crack's exact signature in the phase currents,
 
@@ -31,9 +31,9 @@ from statistics import NormalDist
 from typing import Any, Mapping, Optional
 import numpy as np
 
-from .participants import build_models
-from .scenario import Scenario
-from .schedule import run_batch
+from mgs_twin.lockstep.participants import build_models
+from mgs_twin.scenario import Scenario
+from mgs_twin.lockstep.schedule import run_batch
 
 __all__ = ["CurrentSignature", "current_signature", "required_deflection"]
 

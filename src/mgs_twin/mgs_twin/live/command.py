@@ -1,5 +1,5 @@
 """The ``mgs live`` and ``mgs rig-emulator`` verbs (argument parsing only; the
-logic is :func:`mgs_twin.live.run_live` and :func:`mgs_twin.rig_emulator.run_emulator`).
+logic is :func:`mgs_twin.live.bridge.run_live` and :func:`mgs_twin.rig.emulator.run_emulator`).
 
     mgs live [--rig CONFIG] [--bag DIR | --no-bag] [--duration S] [--domain N]
              [--wait S] [--lag-warn S] [--rig-timeout S]
@@ -26,7 +26,7 @@ def _step(text: str):
 
 
 def _domain(text: str) -> int:
-    from .cli import _domain as domain
+    from mgs_twin.cli import _domain as domain
     return domain(text)
 
 
@@ -67,7 +67,7 @@ def add_live_parsers(sub) -> None:
 
 def main_live(a) -> int:
     if a.verb == "rig-emulator":
-        from .rig_emulator import EmulatorOptions, run_emulator
+        from mgs_twin.rig.emulator import EmulatorOptions, run_emulator
         try:
             opts = EmulatorOptions(crack=a.crack, speed_rpm=a.speed, load_nm=a.load, drop=a.drop,
                                    clock_offset_s=a.clock_offset, duration_s=a.duration,
@@ -78,9 +78,9 @@ def main_live(a) -> int:
             print(f"mgs rig-emulator: {exc}", file=sys.stderr)
             return 2
         return run_emulator(opts, domain_id=a.domain)
-    from .guard.domain_lock import DomainInUseError
-    from .live import LiveError, run_live
-    from .rig_config import RigConfigError, load_rig_config
+    from mgs_twin.guard.domain_lock import DomainInUseError
+    from mgs_twin.live.bridge import LiveError, run_live
+    from mgs_twin.rig.config import RigConfigError, load_rig_config
     try:
         config = load_rig_config(a.rig)
         if not a.duration >= 0:

@@ -5,7 +5,7 @@ Protocol (DESIGN.md, "Time and the lock-step protocol"):
 * Participants exchange port messages on reliable topics, each stamped with
   simulated time.  A participant steps from t_k when it holds all its inputs
   stamped t_k and t_k + dt does not pass the granted horizon
-  (:class:`mgs_twin.schedule.ParticipantCore`).
+  (:class:`mgs_twin.lockstep.schedule.ParticipantCore`).
 * The coordinator owns time.  It grants a *horizon* on ``lockstep/grant``
   (``mgs_interfaces/LockstepGrant``) rather than a handshake every step:
   participants run ahead up to it on their inputs alone and report how far
@@ -42,8 +42,8 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from mgs_interfaces.msg import LockstepGrant, LockstepProgress, ScenarioEvent
 from mgs_interfaces.srv import Step
 
-from .conversions import PORTS, time_msg
-from .schedule import Event, ParticipantCore
+from mgs_twin.wire.conversions import PORTS, time_msg
+from mgs_twin.lockstep.schedule import Event, ParticipantCore
 
 GRANT_TOPIC = "lockstep/grant"
 PROGRESS_TOPIC = "lockstep/progress"
@@ -167,7 +167,7 @@ class ParticipantNode(Node):
         self._expected = dict(expected_subscribers)
         params = getattr(core.model, "params", None)
         if params is not None and dataclasses.is_dataclass(params):   # the physics, read-only, described
-            from .rosparams.declare import declare_parameters
+            from mgs_twin.rosparams.declare import declare_parameters
             declare_parameters(self, params)
         qos = data_qos(window_steps)
         self._pubs = {p: self.create_publisher(PORTS[p].msg_type, PORTS[p].topic, qos)

@@ -3,7 +3,7 @@
 A twin bag stores, as the MCAP metadata record ``mgs_twin``, the scenario
 text (``scenario``), where it came from (``scenario_source``), the physics
 (``physics``) and the software version (``software_version``).  The re-run
-uses the batch runner (:func:`mgs_twin.schedule.run_batch`: no ROS, the same
+uses the batch runner (:func:`mgs_twin.lockstep.schedule.run_batch`: no ROS, the same
 models, cores and Jacobi schedule as the ROS run, DESIGN.md "Time and the
 lock-step protocol"), encodes every per-step output with the same codec the
 participants publish with (``conversions.PORTS[port].encode``) and compares
@@ -31,9 +31,9 @@ from typing import Any, Dict, List, Optional, Tuple
 
 import numpy as np
 
-from .bag import NotABagError, info, load_schema, read_messages
-from .conversions import PORTS, type_name
-from .scenario import ScenarioError, parse_scenario
+from mgs_twin.bag import NotABagError, info, load_schema, read_messages
+from mgs_twin.wire.conversions import PORTS, type_name
+from mgs_twin.scenario import ScenarioError, parse_scenario
 
 #: Ports recorded once per exchange step (plus the initial output at t = 0).
 STEP_PORTS = ("command", "drive", "drivetrain", "vibration")
@@ -191,9 +191,9 @@ def rerun_bag(bag_dir, *, log=print) -> RerunReport:
     """
     import time
 
-    from .api import software_version
-    from .participants import build_models
-    from .schedule import run_batch
+    from mgs_twin.api import software_version
+    from mgs_twin.lockstep.participants import build_models
+    from mgs_twin.lockstep.schedule import run_batch
 
     bag_dir = Path(bag_dir)
     bi = info(bag_dir)

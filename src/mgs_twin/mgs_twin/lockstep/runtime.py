@@ -1,6 +1,6 @@
 """Bring a twin up over ROS 2: every participant in one process, or one process each.
 
-Both layouts run the same nodes with the same protocol (``mgs_twin.lockstep``)
+Both layouts run the same nodes with the same protocol (``mgs_twin.lockstep.protocol``)
 and give the same stamped messages.  In one process all nodes share one
 ``rclpy.experimental.EventsExecutor`` (about 13 us a delivery; the
 SingleThreadedExecutor costs ~140 us and MultiThreadedExecutor stalls the
@@ -21,13 +21,13 @@ from typing import Any, Callable, Dict, List, Mapping, Optional, Sequence
 import rclpy
 from rclpy.experimental import EventsExecutor
 
-from .lockstep import (DEFAULT_WINDOW_STEPS, CoordinatorNode, ListenerNode, LocalBus, ParticipantNode,
+from mgs_twin.lockstep.protocol import (DEFAULT_WINDOW_STEPS, CoordinatorNode, ListenerNode, LocalBus, ParticipantNode,
                        RunResult)
-from .guard import interrupt
-from .guard.parent import PARENT_ENV
-from .participants import build_models
-from .scenario import Scenario, parse_scenario
-from .schedule import OperatingSchedule, ParticipantCore, Wiring, wire
+from mgs_twin.guard import interrupt
+from mgs_twin.guard.parent import PARENT_ENV
+from mgs_twin.lockstep.participants import build_models
+from mgs_twin.scenario import Scenario, parse_scenario
+from mgs_twin.lockstep.schedule import OperatingSchedule, ParticipantCore, Wiring, wire
 
 
 @dataclass(frozen=True)
@@ -213,7 +213,7 @@ def run_multiprocess(spec: TwinSpec, *, domain_id: Optional[int] = None, timeout
             # the spec goes over stdin, which stays open for the run: a participant
             # reads EOF (and gets its parent-death signal) when this process is gone
             procs[name] = subprocess.Popen(
-                [sys.executable, "-m", "mgs_twin.participant_main", "-", name],
+                [sys.executable, "-m", "mgs_twin.lockstep.participant_main", "-", name],
                 env=env, stdin=subprocess.PIPE)
             procs[name].stdin.write(line)
             procs[name].stdin.flush()

@@ -31,8 +31,8 @@ def write_figure(bag_dir: Path, results: List, out_png: Path, last_s: float = 1.
     import matplotlib.pyplot as plt
 
     from mgs_monitor.monitor import MonitorParams
-    from .bag import read_messages
-    from .conversions import PORTS
+    from mgs_twin.bag import read_messages
+    from mgs_twin.wire.conversions import PORTS
     p = params if params is not None else MonitorParams()
 
     # spectra over the steady tail only: from the start of the last run of non-transient

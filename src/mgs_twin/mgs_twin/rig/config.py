@@ -33,7 +33,7 @@ currents       mgs_interfaces/msg/DriveFrame (i_a, i_b, i_c, i_q)     A, mA
 
 Unstamped types (std_msgs/Float64) are stamped with their receive time on
 the rig's clock (receive wall time + the estimated clock offset,
-:mod:`mgs_twin.live`).  ``shaft`` and ``brake_torque`` are required (the
+:mod:`mgs_twin.live.bridge`).  ``shaft`` and ``brake_torque`` are required (the
 operating point the twin follows); ``vibration`` and ``currents`` are what
 the monitor diagnoses (at least one).  ``limits`` bound the values the twin
 accepts from the rig (a value outside is counted and rejected, never
@@ -99,8 +99,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Dict, List, Mapping, Optional, Tuple
 
-from .guard.inputs import load_yaml, number_hint, read_text_file, short_repr
-from .scenario import MAX_BRAKE_NM, RATED_SPEED_RPM
+from mgs_twin.guard.inputs import load_yaml, number_hint, read_text_file, short_repr
+from mgs_twin.scenario import MAX_BRAKE_NM, RATED_SPEED_RPM
 
 TWO_PI = 2.0 * math.pi
 G0 = 9.80665  # standard gravity [m/s^2] (CGPM 1901)
@@ -358,7 +358,7 @@ TWIN_CHANNELS = (Channel("bearing1_y_acc", "bearing1_y_acc", "bearing 1 housing,
 
 
 def rigs_dir() -> Path:
-    return Path(__file__).resolve().parents[3] / "ros2_ws" / "rigs"
+    return Path(__file__).resolve().parents[4] / "ros2_ws" / "rigs"
 
 
 def _err(source: str, where: str, msg: str) -> RigConfigError:

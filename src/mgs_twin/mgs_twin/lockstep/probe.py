@@ -2,7 +2,7 @@
 
 Used to compare runs exactly (the bytes come from one encoder, so equal
 values give equal bytes) and by the test harness to read topics.  It is a
-:class:`~mgs_twin.lockstep.ListenerNode`: the coordinator waits for it like
+:class:`~mgs_twin.lockstep.protocol.ListenerNode`: the coordinator waits for it like
 for any participant, so no burst of steps can outrun it.  Declare it in
 ``TwinSpec.listeners`` too, so producers wait for its subscriptions before
 the first step.
@@ -11,8 +11,8 @@ from __future__ import annotations
 
 from typing import Dict, List, Sequence, Tuple
 
-from .conversions import PORTS
-from .lockstep import DEFAULT_WINDOW_STEPS, ListenerNode
+from mgs_twin.wire.conversions import PORTS
+from mgs_twin.lockstep.protocol import DEFAULT_WINDOW_STEPS, ListenerNode
 
 
 class PortProbe(ListenerNode):

@@ -1,7 +1,7 @@
 """``mgs rig-emulator``: a stand-in for the test rig, publishing as its drivers would.
 
 It runs the twin's own physics (the batch models of
-:func:`mgs_twin.participants.build_models`: speed loop, drive, drivetrain,
+:func:`mgs_twin.lockstep.participants.build_models`: speed loop, drive, drivetrain,
 paper Eqs. 2-25) in this process, stepped in real time, with a crack of
 depth ``--crack`` that the live twin is not told about, and publishes what
 a rig's drivers publish (topics of ``ros2_ws/rigs/emulator.yaml``), stamped
@@ -22,7 +22,7 @@ topic               type                               content, rate
                                                        frames of 10 ms
 ==================  =================================  =======================================
 
-Sensor noise (white Gaussian, the levels of :class:`mgs_twin.monitoring.SensorNoise`):
+Sensor noise (white Gaussian, the levels of :class:`mgs_twin.diagnosis.monitoring.SensorNoise`):
 0.02 m/s^2 rms on each accelerometer channel, 0.01 A rms on each phase
 current, 0.02 N*m rms on the torque flange.  ``--drop P``: each 10 ms frame
 of each topic is lost with probability P, and a vibration frame is
@@ -49,9 +49,9 @@ from typing import Any, Dict, List, Optional, Tuple
 
 import numpy as np
 
-from .participants import build_models
-from .scenario import load_scenario
-from .schedule import Event, OperatingSchedule, ParticipantCore, wire
+from mgs_twin.lockstep.participants import build_models
+from mgs_twin.scenario import load_scenario
+from mgs_twin.lockstep.schedule import Event, OperatingSchedule, ParticipantCore, wire
 
 FRAME_NS = 10_000_000            # DAQ frame [ns]
 ACCEL_CHANNELS = tuple(f"bearing{i}_{ax}_acc" for i in (1, 2, 3, 4) for ax in ("x", "y"))
@@ -92,7 +92,7 @@ class EmulatorOptions:
 
 class RigPhysics:
     """The twin's batch models stepped incrementally (the Jacobi schedule of
-    :func:`mgs_twin.schedule.run_batch`), one DAQ frame at a time."""
+    :func:`mgs_twin.lockstep.schedule.run_batch`), one DAQ frame at a time."""
 
     def __init__(self, opts: EmulatorOptions, step_ns: int = 1_000_000):
         duration = max(opts.duration_s, 0.0) + opts.warmup_s + 10.0 if opts.duration_s else 86400.0 * 7
@@ -147,8 +147,8 @@ def run_emulator(opts: EmulatorOptions, *, domain_id: Optional[int] = None, log=
     from mgs_gearbox.ports import VibrationFrame
     from mgs_motor.ports import DriveFrame
 
-    from .conversions import PORTS
-    from .live import _FAST
+    from mgs_twin.wire.conversions import PORTS
+    from mgs_twin.live.bridge import _FAST
     JOINTS, WRENCH, FLOAT64 = (_FAST[f"{t}"] for t in ("sensor_msgs/msg/JointState",
                                                        "geometry_msgs/msg/WrenchStamped", "std_msgs/msg/Float64"))
 

@@ -18,7 +18,7 @@ import bisect
 from dataclasses import dataclass, field
 from typing import Any, Callable, Dict, Iterable, List, Mapping, Optional, Sequence, Tuple
 
-from .scenario import SCENARIO_PORTS, Scenario
+from mgs_twin.scenario import SCENARIO_PORTS, Scenario
 
 
 class WiringError(ValueError):

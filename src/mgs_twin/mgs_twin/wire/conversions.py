@@ -5,7 +5,7 @@ Each lock-step port that crosses a topic has a :class:`PortSpec`: its topic
 functions that map a pure port value (``mgs_controller.ports``,
 ``mgs_motor.ports``, ``mgs_gearbox.ports``) to the CDR bytes of that message
 stamped with simulated time, and back.  The bytes are encoded directly
-(:mod:`mgs_twin.cdr`, which explains why); arrays are read back with
+(:mod:`mgs_twin.wire.cdr`, which explains why); arrays are read back with
 ``np.frombuffer`` (no copy).
 """
 from __future__ import annotations
@@ -18,7 +18,7 @@ from builtin_interfaces.msg import Time
 from mgs_interfaces.msg import CurrentReference, DriveFrame, DrivetrainState, VibrationFrame
 
 from mgs_controller.ports import CurrentCommand
-from .cdr import Codec
+from mgs_twin.wire.cdr import Codec
 from mgs_gearbox import ports as gearbox_ports
 from mgs_motor import ports as motor_ports
 

@@ -1,6 +1,6 @@
 """The recorder node: every message of the twin into a rosbag2-compatible MCAP bag.
 
-It takes part in the lock-step protocol (a :class:`~mgs_twin.lockstep.ListenerNode`):
+It takes part in the lock-step protocol (a :class:`~mgs_twin.lockstep.protocol.ListenerNode`):
 the coordinator never grants a horizon more than a window beyond what the
 recorder has written, so a fast run never outruns it, and every message of a
 per-step topic is in the bag (counts are checked in the tests).  Messages are
@@ -43,9 +43,9 @@ from mgs_interfaces.msg import ConditionIndicators
 from rclpy.qos import QoSProfile
 from rosgraph_msgs.msg import Clock
 
-from .bag import BagWriter, QosProfileSpec
-from .conversions import PORTS, type_name
-from .lockstep import (CONTROL_QOS, DEFAULT_WINDOW_STEPS, ListenerNode, data_qos, decode_stamp,
+from mgs_twin.bag import BagWriter, QosProfileSpec
+from mgs_twin.wire.conversions import PORTS, type_name
+from mgs_twin.lockstep.protocol import (CONTROL_QOS, DEFAULT_WINDOW_STEPS, ListenerNode, data_qos, decode_stamp,
                        steady_clock)
 
 #: Non-lock-step topics recorded as they arrive: name -> (type, QoS).
@@ -110,7 +110,7 @@ class RecorderNode(ListenerNode):
         """Record ``topic`` (any installed type, named on the command line) as it
         arrives; log time = the simulated time the recorder has reached (the
         latest lock-step stamp it holds), as rosbag2 logs receive time in sim time."""
-        from .bag import message_class
+        from mgs_twin.bag import message_class
 
         full = topic if topic.startswith("/") else f"{ns}/{topic}"
         if full in self.writer.counts:

@@ -1,0 +1,1 @@
+"""The condition monitor's ROS side: feeding it, references, the report."""

@@ -1,0 +1,1 @@
+"""The twin beside a rig: the live bridge and its command."""

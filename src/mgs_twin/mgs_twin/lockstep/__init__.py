@@ -1,0 +1,1 @@
+"""The lock-step protocol: participants, coordinator, schedule, processes and domains."""
