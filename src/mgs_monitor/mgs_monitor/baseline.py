@@ -202,6 +202,79 @@ class BaselineTable:
             res[k] = (vals[0], vals[1])
         return res, (out_s or out_l)
 
+    def interpolation_error(self, speed: float, load: float) -> Dict[str, float]:
+        """The table's own interpolation error per indicator at (speed, load) [indicator unit].
+
+        Estimated by leave-one-out over the grid: on each axis with >= 3
+        nodes, every interior node's mean is predicted linearly from its two
+        neighbours on that axis; the largest miss along the grid line (the
+        row or column through the query's cell corners) is the error
+        scale e.  On an axis with 2 nodes (no node to leave out) the scale
+        is half the difference of the two nodes, the largest deviation of a
+        monotone curve from the straight line through them.  A one-node axis
+        adds nothing (the indicator is taken as constant along it).  At the
+        query the error is e · 4 w (1 − w) per axis, w the position in the
+        cell (zero on a node, e at the cell's middle; linear interpolation's
+        error grows as w (1 − w) for a smooth curve), and the two axes add
+        in quadrature.
+        """
+        i0, i1, wi, _ = self._weights(self.speeds, speed)
+        j0, j1, wj, _ = self._weights(self.loads, load)
+        fs, fl = 4.0 * wi * (1.0 - wi), 4.0 * wj * (1.0 - wj)
+        out: Dict[str, float] = {}
+        for k, m in self.mean.items():
+            es = self._axis_error(m, self.speeds, (j0, j1), axis=0) if fs > 0 else 0.0
+            el = self._axis_error(m, self.loads, (i0, i1), axis=1) if fl > 0 else 0.0
+            out[k] = math.hypot(fs * es, fl * el)
+        return out
+
+    @staticmethod
+    def _axis_error(m: np.ndarray, ax: np.ndarray, lines: Tuple[int, int], axis: int) -> float:
+        if ax.size < 2:
+            return 0.0
+        err = 0.0
+        for line in set(lines):
+            v = m[:, line] if axis == 0 else m[line, :]
+            if ax.size == 2:
+                err = max(err, 0.5 * abs(v[1] - v[0]))
+                continue
+            for i in range(1, ax.size - 1):
+                w = (ax[i] - ax[i - 1]) / (ax[i + 1] - ax[i - 1])
+                err = max(err, abs(v[i] - ((1 - w) * v[i - 1] + w * v[i + 1])))
+        return float(err)
+
+    def covers(self, speed: float, load: float) -> bool:
+        """True when (speed [rad/s], load [N*m]) lies inside the grid (``EDGE_TOLERANCE``);
+        a one-node axis covers only its node (within 1 % of its value)."""
+        for ax, x in ((self.speeds, speed), (self.loads, load)):
+            if ax.size == 1:
+                if abs(x - ax[0]) > 0.01 * max(abs(ax[0]), 1.0):
+                    return False
+            elif self._weights(ax, x)[3]:
+                return False
+        return True
+
+    def reference(self, speed: float, load: float) -> Tuple[Optional[Dict[str, Tuple[float, float]]], str]:
+        """The reference at (speed [rad/s], load [N*m]) for the diagnosis, and a note.
+
+        (mean, spread) per indicator: the bilinear mean, and the spread
+        sqrt(σ² + e²) of the interpolated healthy spread σ and the table's
+        interpolation error e (:meth:`interpolation_error`).  Outside the
+        grid (:meth:`covers`) None, and the note says where the point is and
+        what the table covers: the verdict is UNKNOWN, never an alarm
+        from edge values.
+        """
+        span = (f"{self.speeds[0]:.4g}..{self.speeds[-1]:.4g} rad/s × "
+                f"{self.loads[0]:.4g}..{self.loads[-1]:.4g} N*m")
+        if not self.covers(speed, load):
+            return None, (f"operating point {speed:.4g} rad/s, {load:.4g} N*m is outside the baseline "
+                          f"table's range {span}: not covered by the reference")
+        ref, _ = self.lookup(speed, load)
+        err = self.interpolation_error(speed, load)
+        out = {k: (mu, math.hypot(sd, err.get(k, 0.0))) for k, (mu, sd) in ref.items()}
+        return out, (f"table at {speed:.4g} rad/s, {load:.4g} N*m (interpolated over {span}; spread "
+                     f"includes the leave-one-out interpolation error)")
+
     def to_json(self) -> dict:
         return {"format": FORMAT, "speeds": self.speeds.tolist(), "loads": self.loads.tolist(),
                 "units": self.units,

@@ -571,6 +571,10 @@ class ConditionMonitor:
                             spectra if vib_ok else None)
 
     def _reference(self, speed: float, load: float, vals: Dict[str, float], complete: bool):
+        # a reference source with its own coverage and spread (BaselineTable.reference, the
+        # twin's own prediction: mgs_twin.diagnosis.reference) -> (reference or None, note)
+        if self.table is not None and hasattr(self.table, "reference"):
+            return self.table.reference(speed, load)
         if self.table is not None:
             ref, outside = self.table.lookup(speed, load)
             note = f"table at {speed:.4g} rad/s, {load:.4g} N*m"

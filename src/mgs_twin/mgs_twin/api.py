@@ -216,9 +216,15 @@ def run_twin(scenario: Scenario, *, bag_dir: Optional[Path] = None, record: bool
 
 
 def diagnose_bag(bag_dir: Path, out_dir: Optional[Path] = None, figures: bool = True,
-                 log: Callable[[str], None] = print) -> Dict[str, Any]:
+                 log: Callable[[str], None] = print, baseline: Optional[Path] = None,
+                 t_from: Optional[float] = None, t_to: Optional[float] = None) -> Dict[str, Any]:
     """Run the monitor over a bag offline (no ROS graph) and write ``report.json``
-    (and ``report.png``) into ``out_dir`` (default: the bag folder)."""
+    (and ``report.png``) into ``out_dir`` (default: the bag folder).
+
+    A bag the twin recorded (its stored scenario) is diagnosed against the twin's
+    own healthy prediction at each measured operating point, or against the table
+    ``baseline`` when given (:mod:`mgs_twin.diagnosis.twin_bag`); ``t_from`` /
+    ``t_to`` [s] keep the windows inside that span of the recording."""
     from .bag import info, read_messages
     from .conversions import PORTS, type_name
 
@@ -236,6 +242,9 @@ def diagnose_bag(bag_dir: Path, out_dir: Optional[Path] = None, figures: bool = 
         raise ValueError(f"{bag_dir}: cannot diagnose: the bag has no {need} topic "
                          f"(the monitor needs {', '.join('/mgs/' + PORTS[p].topic for p in MONITOR_PORTS)}, "
                          f"any namespace; the bag has: {', '.join(sorted(bi.topics)) or 'no topics'})")
+    stored = bi.metadata.get("mgs_twin", {})
+    if stored.get("scenario"):
+        return _diagnose_twin_bag(bag_dir, stored, ns_topics, out_dir, figures, log, baseline, t_from, t_to)
     monitor = default_monitor()
     # the sensor model's seed is the recorded scenario's (a rig's bag: none stored, seed 0)
     stored = bi.metadata.get("mgs_twin", {}).get("scenario")
@@ -255,5 +264,37 @@ def diagnose_bag(bag_dir: Path, out_dir: Optional[Path] = None, figures: bool = 
         from .report import write_figure
         write_figure(bag_dir, results, out_dir / "report.png")
     log(report["summary"])
+    log(f"report written to {out_dir / 'report.json'}" + (f" and {out_dir / 'report.png'}" if figures else ""))
+    return report
+
+
+def _diagnose_twin_bag(bag_dir: Path, stored: Dict[str, str], ports: Dict[str, str], out_dir, figures, log,
+                       baseline, t_from, t_to) -> Dict[str, Any]:
+    """The twin-bag path of :func:`diagnose_bag` (mgs_twin.diagnosis.twin_bag)."""
+    from .diagnosis.twin_bag import diagnose_twin_bag, summary, window_dict
+    res = diagnose_twin_bag(bag_dir, stored, ports, baseline_path=baseline, t_from_s=t_from, t_to_s=t_to,
+                            log=log)
+    wins, refs = res["windows"], res["references"]
+    summ = summary(wins, res["cost"])
+    text = summarize(wins)
+    lv = summ["gear_mesh_levels"]
+    text += (f"\n  gear mesh over {summ['steady_windows']} steady windows: OK {lv['OK']}, WARN {lv['WARN']}, "
+             f"ERROR {lv['ERROR']}, UNKNOWN {lv['UNKNOWN']}"
+             + (f"; suspect: {summ['suspect']}" if summ["suspect"] else "")
+             + f"\n  severity: {summ['severity']}"
+             + f"\n  reference cost: {res['cost']['batch_twin_s']:.1f} s of batch twin "
+               f"({res['cost']['batch_twin_s_per_bag_s']:.2g} s per s of bag) in {res['cost']['reference_wall_s']:.1f} s wall")
+    report = {"bag": str(bag_dir.name), "software_version": software_version(),
+              "reference": ("table " + str(baseline)) if baseline else "twin's healthy prediction at the measured operating points",
+              "window_span_s": [t_from, t_to],
+              "windows": [window_dict(r, ref) for r, ref in zip(wins, refs)],
+              "diagnosis": summ, "summary": text}
+    out_dir = bag_dir if out_dir is None else Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    (out_dir / "report.json").write_text(json.dumps(report, indent=1, default=float))
+    if figures:
+        from .report import write_figure
+        write_figure(bag_dir, wins, out_dir / "report.png")
+    log(text)
     log(f"report written to {out_dir / 'report.json'}" + (f" and {out_dir / 'report.png'}" if figures else ""))
     return report

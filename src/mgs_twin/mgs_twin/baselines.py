@@ -70,7 +70,8 @@ def operating_scenario(speed_rpm: float, load_nm: float, crack: float, duration_
 
 def monitored_batch_run(scenario: Scenario, monitor: ConditionMonitor,
                         settle_s: float = 0.0, noise: Optional[SensorNoise] = None,
-                        vibration: bool = True, encoder_noise: float = 0.0) -> List[WindowResult]:
+                        vibration: bool = True, encoder_noise: float = 0.0,
+                        parameters: Optional[Dict[str, Dict]] = None) -> List[WindowResult]:
     """Run ``scenario`` in the batch runner, feeding ``monitor`` as the monitor node
     does; messages stamped before ``settle_s`` are not fed.
 
@@ -80,8 +81,9 @@ def monitored_batch_run(scenario: Scenario, monitor: ConditionMonitor,
     encoder_noise : std of the drive's encoder angle noise [rad]
         (mgs_motor DriveParams.encoder_noise, seeded with ``scenario.seed``);
         0 = the twin's default (off).
+    parameters : per-participant parameter overrides (mgs_twin.config), e.g. a bag's.
     """
-    models = build_models(("controller", "motor", "gearbox"), scenario)
+    models = build_models(("controller", "motor", "gearbox"), scenario, parameters=parameters or None)
     if encoder_noise:
         from mgs_motor.drive import Drive
         models = [Drive(replace(m.params, encoder_noise=float(encoder_noise))) if m.name == "motor" else m

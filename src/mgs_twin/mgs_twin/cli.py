@@ -3,7 +3,7 @@
     mgs run [SCENARIO] [--speed RPM] [--load NM] [--crack RATIO] [--duration S]
             [--step US] [--seed N] [--controller pi|smc] [--bag DIR | --no-bag]
             [--processes] [--rate X] [--domain N] [--topics T ...] [--exclude-topics T ...]
-    mgs diagnose BAG [--out DIR] [--no-figures]
+    mgs diagnose BAG [--out DIR] [--no-figures] [--baseline FILE] [--from S] [--to S]
     mgs bag info BAG
     mgs bag recover BAG
     mgs replay BAG [--rate X] [--clock [HZ]] [--clock-topics-all] [--topics T ...]
@@ -55,6 +55,11 @@ def _parser() -> argparse.ArgumentParser:
     d.add_argument("bag", type=Path)
     d.add_argument("--out", type=Path, help="report folder (default: the bag folder)")
     d.add_argument("--no-figures", action="store_true")
+    d.add_argument("--baseline", type=Path, metavar="FILE",
+                   help="reference table (default for a twin bag: the twin's healthy prediction at each "
+                        "measured operating point)")
+    d.add_argument("--from", type=float, metavar="S", dest="t_from", help="windows from S s of the recording on")
+    d.add_argument("--to", type=float, metavar="S", dest="t_to", help="windows up to S s of the recording")
 
     b = sub.add_parser("bag", help="bag tools")
     bsub = b.add_subparsers(dest="bag_verb", required=True)
@@ -153,7 +158,8 @@ def main(argv: Optional[List[str]] = None) -> int:
     try:
         if a.verb == "diagnose":
             from .api import diagnose_bag
-            diagnose_bag(a.bag, a.out, figures=not a.no_figures)
+            diagnose_bag(a.bag, a.out, figures=not a.no_figures, baseline=a.baseline, t_from=a.t_from,
+                         t_to=a.t_to)
             return 0
         if a.verb == "bag" and a.bag_verb == "info":
             from .bag import format_info, info

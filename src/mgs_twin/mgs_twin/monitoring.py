@@ -161,7 +161,8 @@ def result_to_dict(r: WindowResult) -> Dict[str, Any]:
         "t_start_s": r.t_start_ns * 1e-9, "t_end_s": r.t_end_ns * 1e-9, "valid": r.valid,
         "indicators": r.indicators, "units": r.units,
         "levels": dict(d.levels), "reasons": dict(d.reasons), "crack_estimate": d.crack_estimate,
-        "counters": dict(r.counters),
+        "crack_interval": list(d.crack_interval) if d.crack_interval else None, "severity": d.severity,
+        "suspect": dict(d.suspect), "reference": d.reference, "counters": dict(r.counters),
     }
 
 

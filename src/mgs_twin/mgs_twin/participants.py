@@ -37,7 +37,7 @@ def build_models(names: Sequence[str], scenario: Scenario, physics: str = "full"
         raise ValueError(f"unknown participants {unknown}; the twin knows {list(KNOWN_PARTICIPANTS)}")
     make = _trivial if physics == "trivial" else _full
     parameters = parameters or {}
-    if physics == "full" and parameters:
+    if physics == "full":
         from .physics import check_consistency
         check_consistency(scenario, parameters)
     return [make(n, scenario, parameters.get(n)) for n in names]

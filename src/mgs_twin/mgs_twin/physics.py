@@ -11,6 +11,8 @@ overrides (:mod:`mgs_twin.config`).
 """
 from __future__ import annotations
 
+import math
+
 from typing import Any, Mapping, Optional
 
 from .scenario import Scenario
@@ -52,6 +54,12 @@ def check_consistency(scenario: Scenario, parameters: Optional[Mapping[str, Mapp
     parameters = parameters or {}
     ctl = effective_params("controller", scenario, parameters.get("controller"), f"{where}: controller")
     mot = effective_params("motor", scenario, parameters.get("motor"), f"{where}: motor")
+    top = max((e.speed_rpm for e in scenario.schedule if e.speed_rpm is not None), default=0.0)
+    if getattr(ctl, "kind", "pi") != "torque" and top * 2 * math.pi / 60 > ctl.max_speed * (1 + 1e-12):
+        raise ValueError(f"{where}: the scenario asks for {top:g} rpm, beyond the speed loop's max_speed = "
+                         f"{ctl.max_speed:.4g} rad/s ({ctl.max_speed * 60 / (2 * math.pi):g} rpm), which "
+                         f"rejects such a reference (the motor would not move): raise controller max_speed "
+                         f"in the parameter set")
     if ctl.iq_max > mot.current.i_max:
         raise ValueError(f"{where}: controller iq_max = {ctl.iq_max!r} A exceeds the drive's current limit "
                          f"motor current.i_max = {mot.current.i_max!r} A: every saturated command would be "

@@ -43,6 +43,10 @@ NS_PER_S = 1_000_000_000
 SCENARIO_PORTS = {"speed_ref": "rad/s", "load_torque": "N*m", "crack_depth": "1", "torque_ref": "N*m"}
 
 RATED_SPEED_RPM = 1500.0   # the rig's rating (paper, Section 3.1)
+#: Highest motor speed a scenario may ask for: 1.2 x rated (the usual over-speed margin of a
+#: servo motor; the drive has the voltage: 127 V needed at 1500 rpm and rated torque, 152 V at
+#: 1800 rpm, 179 V available at 310 V bus, docs/design.md). Issue 12 studies 300-1800 rpm.
+MAX_SPEED_RPM = 1.2 * RATED_SPEED_RPM
 MAX_BRAKE_NM = 10.0        # powder brake range 0-10 N*m (paper, Section 3.1)
 
 
@@ -223,9 +227,9 @@ def parse_scenario(text: str, source: str = "<string>") -> Scenario:
             raise ScenarioError(f"{where}: field 'at_s' must be >= 0 and increasing, got {e['at_s']!r}")
         last_at = at_ns
         speed = e.get("speed_rpm")
-        if speed is not None and not (0.0 <= speed <= RATED_SPEED_RPM):
-            raise ScenarioError(f"{where}: field 'speed_rpm' must be within the rated 0-{RATED_SPEED_RPM:g} "
-                                f"rpm, got {speed!r}")
+        if speed is not None and not (0.0 <= speed <= MAX_SPEED_RPM):
+            raise ScenarioError(f"{where}: field 'speed_rpm' must be within 0-{MAX_SPEED_RPM:g} rpm (1.2 x the "
+                                f"rated {RATED_SPEED_RPM:g} rpm), got {speed!r}")
         load = e.get("load_nm")
         if load is not None and not (0.0 <= load <= MAX_BRAKE_NM):
             raise ScenarioError(f"{where}: field 'load_nm' must be within the brake's 0-{MAX_BRAKE_NM:g} "
