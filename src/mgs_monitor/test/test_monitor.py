@@ -232,10 +232,11 @@ def test_spectra_kept_on_request(am_data):
 
 def test_window_mean_operating_point_selects_the_baseline_and_a_load_step_is_a_transient(am_data):
     from mgs_monitor import BaselineTable
-    # a table whose vib.rms mean depends on load only: 0.82 at 0 N*m, 0.5 at 10 N*m; the
-    # signal's RMS is sqrt((1 + 0.5² + 0.25²)(1 + m²/2)/2) = 0.818 m/s^2 (m = 0.2)
-    t = BaselineTable([100.0, 200.0], [0.0, 10.0], {"vib.rms": [[0.82, 0.5], [0.82, 0.5]]},
-                      {"vib.rms": [[0.01, 0.01], [0.01, 0.01]]})
+    # a table whose vib.ser_mesh1 (a fault indicator: the gear-mesh verdict rests on those,
+    # diagnosis.role_of) depends on load only: 0.2 at 0 N*m, 0.1 at 10 N*m; the signal's
+    # SER is m = 0.2 (test_tachometer_pulses_give_the_same_windows_as_shaft_state)
+    t = BaselineTable([100.0, 200.0], [0.0, 10.0], {"vib.ser_mesh1": [[0.2, 0.1], [0.2, 0.1]]},
+                      {"vib.ser_mesh1": [[0.005, 0.005], [0.005, 0.005]]})
     mon = ConditionMonitor(MonitorParams(), baseline=t)
     mon.push_operating_point(0, 157.0, 0.0)
     mon.push_operating_point(500_000_000, 157.0, 10.0)
@@ -248,7 +249,7 @@ def test_window_mean_operating_point_selects_the_baseline_and_a_load_step_is_a_t
             kinds.add(before)
             assert r.indicators["op.load_torque"] == (0.0 if before else 10.0)
             assert ("0 N*m" if before else "10 N*m") in r.diagnosis.reasons["gear mesh"]
-            # 0.818 vs 0.82 ± max(0.01, 5 % of 0.82): OK; vs 0.5 ± 0.025: +12.7 σ -> ERROR
+            # 0.2 vs 0.2 ± max(0.005, 5 % of 0.2): OK; vs 0.1 ± 0.005: +20 σ -> ERROR
             assert r.diagnosis.levels["gear mesh"] == ("OK" if before else "ERROR")
         else:
             # the window across the 0 -> 10 N*m step: its time-weighted mean load lies between,

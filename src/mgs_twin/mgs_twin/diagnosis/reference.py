@@ -32,9 +32,12 @@ s² = s_w² (1 + 1/n) + Δ_s² + Δ_l²
   indicator is only as repeatable as its definition: line levels within a
   bin, moment ratios of a few thousand samples).
 
-Cost: ``len(seeds) + 2`` healthy runs of ``settle_s`` + ``windows`` windows
-each (:attr:`TwinReference.sim_s`, :attr:`TwinReference.wall_s`), and, only
-when a window raised an alarm, the crack ladder (:meth:`TwinReference.calibration`).
+Cost: the physics does not depend on the noise seed (the noise is the sensor
+model at the monitor's input), so the healthy run is made once and one
+monitor per seed is fed from it; with the two coverage-edge runs that is 3
+runs of ``settle_s`` + ``windows`` windows (:attr:`TwinReference.sim_s`,
+:attr:`TwinReference.wall_s`), and, only when a window raised an alarm, the
+crack ladder (:meth:`TwinReference.calibration`), 3 more.
 
 The crack calibration at the point (the twin's own gearbox only)
 ----------------------------------------------------------------
@@ -140,16 +143,36 @@ def _twin_range() -> Tuple[float, float]:
     return MAX_SPEED_RPM, MAX_BRAKE_NM
 
 
-def run_windows(ctx: TwinContext, speed: float, load: float, crack: float, seed: int,
-                settings: ReferenceSettings, params: MonitorParams) -> Tuple[List[WindowResult], float]:
+def run_windows(ctx: TwinContext, speed: float, load: float, crack: float, seed, settings: ReferenceSettings,
+                params: MonitorParams):
     """The steady windows of one batch-twin run at (speed [rad/s], load [N*m], crack [1]),
-    fed from t = 0 as a bag is, and its simulated duration [s]."""
-    from ..baselines import monitored_batch_run
+    fed from t = 0 as a bag is, and its simulated duration [s].
+
+    ``seed`` an int: that noise seed's windows; a tuple of seeds: {seed: windows}.  The
+    physics is the same whatever the seed (the noise is the sensor model at the
+    monitor's input, monitoring.SensorNoise), so the twin runs once and one monitor
+    per seed is fed from it.
+    """
+    from ..monitoring import MONITOR_PORTS, SensorNoise, feed
+    from ..participants import build_models
+    from ..schedule import run_batch
+    seeds = tuple(seed) if isinstance(seed, (tuple, list)) else (seed,)
     window_s = params.revolutions_per_window * 2 * math.pi / max(speed, 1e-9)
     duration = settings.settle_s + (settings.windows + 1.5) * window_s
-    sc = ctx.scenario(speed / RPM_TO_RAD_S, load, crack, duration, seed)
-    res = monitored_batch_run(sc, ConditionMonitor(params), parameters=ctx.parameters)
-    return steady(res, int(settings.settle_s * 1e9)), sc.duration_ns * 1e-9
+    sc = ctx.scenario(speed / RPM_TO_RAD_S, load, crack, duration, seeds[0])
+    mons = [(ConditionMonitor(params), SensorNoise(seed=s), []) for s in seeds]
+
+    def sink(port, stamp, value):
+        if port in MONITOR_PORTS:
+            for mon, noise, out in mons:
+                feed(mon, port, stamp, value, noise)
+                out.extend(mon.poll())
+
+    run_batch(build_models(("controller", "motor", "gearbox"), sc, parameters=ctx.parameters or None), sc,
+              sink=sink, keep=())
+    settle_ns = int(settings.settle_s * 1e9)
+    got = {s: steady(out, settle_ns) for (_, _, out), s in zip(mons, seeds)}
+    return (got if isinstance(seed, (tuple, list)) else got[seeds[0]]), sc.duration_ns * 1e-9
 
 
 def _stats(windows: Sequence[WindowResult]) -> Tuple[Dict[str, float], Dict[str, float], Dict[str, int]]:
@@ -293,10 +316,9 @@ def build_twin_reference(ctx: TwinContext, speed: float, load: float,
     t0 = time.monotonic()
     windows: List[WindowResult] = []
     sim = 0.0
+    by_seed, sim = run_windows(ctx, speed, load, 0.0, tuple(settings.seeds), settings, params)
     for seed in settings.seeds:
-        w, s = run_windows(ctx, speed, load, 0.0, seed, settings, params)
-        windows += w
-        sim += s
+        windows += by_seed[seed]
     edges = []
     if settings.sensitivity:
         ds = settings.speed_tol_rel * speed

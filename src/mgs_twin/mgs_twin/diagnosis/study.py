@@ -125,7 +125,8 @@ def run_study(points: Sequence[Tuple[float, float]], cracks: Sequence[float] = (
             lv = summ["gear_mesh_levels"]
             est = summ["crack_estimate"]
             log(f"  {rpm:7.1f} rpm {load:5.2f} N*m crack {crack:4.2f}: {len(st):3d} steady windows, gear mesh "
-                f"OK {lv['OK']} WARN {lv['WARN']} ERROR {lv['ERROR']} UNKNOWN {lv['UNKNOWN']}"
+                f"OK {lv['OK']} WARN {lv['WARN']} ERROR {lv['ERROR']} UNKNOWN {lv['UNKNOWN']}, median z "
+                f"{np.median([z for z, _ in scores]) if scores else math.nan:.1f}"
                 + (f", crack {est:.2f} [{summ['crack_interval'][0]:.2f}, {summ['crack_interval'][1]:.2f}]"
                    if est is not None else "") + f"  ({time.monotonic() - t0:.0f} s)")
     res.wall_s = time.monotonic() - t0
