@@ -10,6 +10,7 @@
      "speeds": [...],            # motor speed reference [rad/s], increasing
      "loads": [...],             # brake torque [N*m], increasing
      "units": {"vib.rms": "m/s^2", ...},
+     "rig": {"name": "mgs_twin", "gear_stages": [[55, 75]]},   # optional: where it was made
      "indicators": {"vib.rms": {"mean": [[...]], "std": [[...]],
                                 "n": [[...]]}, ...}}   # [speed][load]
 
@@ -119,6 +120,9 @@ class BaselineTable:
             self.n[k] = (np.asarray(n[k], dtype=int).reshape(shape) if n and k in n
                          else np.ones(shape, dtype=int))
         self.units = dict(units or {})
+        #: the rig the table was made on, e.g. {"name": "mgs_twin", "gear_stages": [[55, 75]]}
+        #: (teeth in, out per stage); {} when not recorded
+        self.rig: Dict = {}
 
     @property
     def indicators(self) -> Tuple[str, ...]:
@@ -277,7 +281,7 @@ class BaselineTable:
 
     def to_json(self) -> dict:
         return {"format": FORMAT, "speeds": self.speeds.tolist(), "loads": self.loads.tolist(),
-                "units": self.units,
+                "units": self.units, **({"rig": self.rig} if self.rig else {}),
                 "indicators": {k: {"mean": self.mean[k].tolist(), "std": self.std[k].tolist(),
                                    "n": self.n[k].tolist()} for k in self.mean}}
 
@@ -291,9 +295,11 @@ class BaselineTable:
         if doc.get("format") != FORMAT:
             raise ValueError(f"baseline table format = {doc.get('format')!r}: expected {FORMAT!r}")
         ind = doc["indicators"]
-        return cls(doc["speeds"], doc["loads"], {k: v["mean"] for k, v in ind.items()},
-                   {k: v["std"] for k, v in ind.items()},
-                   {k: v["n"] for k, v in ind.items() if "n" in v}, doc.get("units", {}))
+        t = cls(doc["speeds"], doc["loads"], {k: v["mean"] for k, v in ind.items()},
+                {k: v["std"] for k, v in ind.items()},
+                {k: v["n"] for k, v in ind.items() if "n" in v}, doc.get("units", {}))
+        t.rig = dict(doc.get("rig") or {})
+        return t
 
 
 def load_baseline_table(path) -> BaselineTable:

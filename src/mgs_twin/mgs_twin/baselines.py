@@ -141,6 +141,9 @@ def sweep(out_dir: Path, speeds_rpm: Sequence[float] = (500.0, 1000.0, 1500.0),
             for r in res:
                 units.update(r.units)
     table = BaselineTable.from_samples(samples, units)
+    p0 = MonitorParams()
+    table.rig = {"name": "mgs_twin", "gear_stages": [[p0.z_pinion, p0.z_gear]],
+                 "source": "the twin's default parameter set (mgs sweep)"}
     table.save(out_dir / BASELINE_FILE)
     by_depth: Dict[float, List[Dict[str, float]]] = {}
     for d in depths:

@@ -108,7 +108,10 @@ class ReferenceSettings:
     start-up transient; transient windows are left out anyway);
     speed_tol_rel [1], load_tol_rel [1], load_tol_abs [N*m] : the coverage;
     ladder : crack depths of the calibration [1]; sensitivity : run the two
-    coverage-edge runs (False: s_w only, e.g. for a study of their effect).
+    coverage-edge runs (False: s_w only, e.g. for a study of their effect);
+    average_windows : the gear-mesh verdict of a steady window is made on the mean of
+    its fault indicators over it and up to this many - 1 steady windows before it
+    at the same reference (mgs_twin.diagnosis.twin_bag, "moving average").
     """
 
     seeds: Tuple[int, ...] = REFERENCE_SEEDS
@@ -119,6 +122,7 @@ class ReferenceSettings:
     load_tol_abs: float = 0.03
     ladder: Tuple[float, ...] = (0.3, 0.6, 0.9)
     sensitivity: bool = True
+    average_windows: int = 4
 
     def __post_init__(self) -> None:
         if not self.seeds or self.windows < 2 or self.settle_s < 0:
@@ -233,6 +237,11 @@ class TwinReference:
         return (f"twin's healthy prediction at {self.speed / RPM_TO_RAD_S:.1f} rpm, {self.load:.3f} N*m "
                 f"({len(st.seeds)} noise seeds, {len(self.windows)} windows; covers ±{100 * st.speed_tol_rel:g} % "
                 f"speed, ±{st.load_tol(self.load):.3g} N*m)")
+
+    def averaged(self, k: int) -> Dict[str, Tuple[float, float]]:
+        """(mean, spread) for the mean of ``k`` windows: s² = s_w² (1/k + 1/n) + Δ_s² + Δ_l²."""
+        return {q: (self.mean[q], math.sqrt(self.within[q] ** 2 * (1 / k + 1 / max(self.n[q], 1))
+                                            + self.edge_shift[q] ** 2)) for q in self.mean}
 
     def reference(self, speed: float, load: float):
         """(name -> (mean, spread), note) at (speed, load), or (None, why) outside the coverage."""

@@ -110,16 +110,12 @@ def run_study(points: Sequence[Tuple[float, float]], cracks: Sequence[float] = (
             out = diagnose_twin_windows(lambda: iter(vals), ctx, SensorNoise(seed=bag_seed + i), baseline=table,
                                         settings=settings, params=params, cache=res.references,
                                         log=lambda m: None)
-            st = steady(out["windows"], int(settings.settle_s * 1e9))
+            settle_ns = int(settings.settle_s * 1e9)
+            keep = set(id(r) for r in steady(out["windows"], settle_ns))
+            pairs = [(r, zm) for r, zm in zip(out["windows"], out["gear_stat"]) if id(r) in keep]
+            st = [r for r, _ in pairs]
             levels = [r.diagnosis.levels.get(GEAR) for r in st]
-            scores = []
-            for r in st:
-                ref = out["source"].reference(r.indicators["op.speed_ref"], r.indicators["op.load_torque"])[0]
-                if ref is None:
-                    scores.append((math.nan, 0))
-                else:
-                    z, m, _ = fault_score(r.indicators, r.units, ref, params.spread_floor_rel, params.spread_floor_db)
-                    scores.append((z, m))
+            scores = [zm for _, zm in pairs]
             summ = summary(st, out["cost"])
             res.runs.append(RunOutcome(rpm, load, crack, levels, scores, summ))
             lv = summ["gear_mesh_levels"]

@@ -18,6 +18,17 @@ Steps (:func:`diagnose_twin_windows` does 2-5 on any stream of port values):
    windows with a gear-mesh WARN or ERROR the crack depth from the ladder at
    that point, with its interval.
 
+Moving average: the gear-mesh verdict of a steady window is made on the mean
+of its indicators over it and the up to ``average_windows`` − 1 steady
+windows before it at the same reference (a moving-average control chart,
+Montgomery, *Introduction to Statistical Quality Control*, 2009, §9.2), with
+the spread of a mean of k windows, s_w² (1/k + 1/n) + Δ_s² + Δ_l²
+(reference.TwinReference.averaged); the floors stay.  The windows' noise is
+independent, so the mean's window-to-window scatter is s_w/√k; measured on
+the tuning points (seed 11): at 1202 rpm, 1.23 N*m a 50 % crack reached only
+z ≈ 4 (limit 3.76) in single windows.  A transient, a gap or a change of
+reference restarts the average.
+
 With ``--baseline FILE`` (a :class:`~mgs_monitor.baseline.BaselineTable`)
 that table is the reference instead (its spread includes its leave-one-out
 interpolation error; outside its grid UNKNOWN); a table that records another
@@ -38,7 +49,7 @@ from typing import Any, Callable, Dict, Iterable, List, Optional, Sequence, Tupl
 import numpy as np
 import yaml
 from mgs_monitor.baseline import BaselineTable, load_baseline_table
-from mgs_monitor.diagnosis import ERROR, UNKNOWN, WARN
+from mgs_monitor.diagnosis import ERROR, UNKNOWN, WARN, diagnose, fault_score
 from mgs_monitor.monitor import ConditionMonitor, MonitorParams, WindowResult
 
 from ..monitoring import SensorNoise, feed
@@ -173,11 +184,37 @@ def diagnose_twin_windows(values: Callable[[], Iterable[Tuple[str, int, Any]]], 
     results = _monitor_pass(values, params, source, noise, f_ns, t_ns)
     used: List[Optional[TwinReference]] = []
     out: List[WindowResult] = []
+    stats: List[Tuple[float, int]] = []
+    run: List[WindowResult] = []
     for r in results:
         ref = None
         if isinstance(source, ReferenceSet) and r.valid and "op.speed_ref" in r.indicators:
             ref = source.find(r.indicators["op.speed_ref"], r.indicators["op.load_torque"])
         d = r.diagnosis
+        is_steady = r.valid and not any(v.startswith("transient") for v in d.reasons.values())
+        if ref is None or not is_steady or d.levels.get(GEAR) == UNKNOWN:
+            run = []
+        else:
+            if run and used[-1] is not ref:
+                run = []
+            run = (run + [r])[-settings.average_windows:]
+        if ref is not None and run:
+            # the moving average of the run's fault indicators against the reference's spread
+            # for a mean of k windows (module docstring)
+            k = len(run)
+            names = [q for q in r.indicators if all(q in w.indicators for w in run)]
+            avg = {q: float(np.mean([w.indicators[q] for w in run])) for q in names}
+            refk = ref.averaged(k)
+            note = ref.describe() + (f"; mean of the last {k} steady windows" if k > 1 else "")
+            dk = diagnose(avg, r.units, refk, note, params.warn_sigma, params.error_sigma, params.spread_floor_rel,
+                          params.spread_floor_db, {}, None, {}, "", params.two_sided)
+            d = dataclasses.replace(d, levels={**d.levels, GEAR: dk.levels[GEAR]},
+                                    reasons={**d.reasons, GEAR: dk.reasons[GEAR]},
+                                    suspect={**d.suspect, **({GEAR: dk.suspect[GEAR]} if GEAR in dk.suspect else {})})
+            z, m, _ = fault_score(avg, r.units, refk, params.spread_floor_rel, params.spread_floor_db)
+            stats.append((z, m))
+        else:
+            stats.append((math.nan, 0))
         lvl = d.levels.get(GEAR)
         if lvl in (WARN, ERROR):
             if ref is None:
@@ -205,7 +242,8 @@ def diagnose_twin_windows(values: Callable[[], Iterable[Tuple[str, int, Any]]], 
     sim = sum(r.sim_s for r in refs)
     cost = {"batch_twin_s": sim, "reference_wall_s": sum(r.wall_s for r in refs), "diagnosis_wall_s": wall,
             "bag_s": span, "batch_twin_s_per_bag_s": sim / span if span else math.nan}
-    return {"windows": out, "references": used, "cost": cost, "uncovered": uncovered, "source": source}
+    return {"windows": out, "references": used, "cost": cost, "uncovered": uncovered, "source": source,
+            "gear_stat": stats}
 
 
 def window_dict(r: WindowResult, ref: Optional[TwinReference]) -> Dict[str, Any]:
@@ -256,14 +294,18 @@ def diagnose_twin_bag(bag_dir: Path, meta: Dict[str, str], ports: Dict[str, str]
         except (OSError, ValueError, KeyError) as exc:
             raise ValueError(f"--baseline {baseline_path}: not a baseline table: {exc}") from None
         check_geometry(table, baseline_path, ctx)
-    lo_ns = None if t_from_s is None else int((t_from_s - 0.05) * 1e9)
+    # fed from the recording's start whatever --from says (windows outside [from, to] are
+    # dropped afterwards): NA4's denominator is the running mean of the residual variance
+    # over the record's windows (indicators.NA4Baseline), so it depends on what came before,
+    # and the reference is fed from its run's start the same way
     hi_ns = None if t_to_s is None else int((t_to_s + 0.05) * 1e9)
 
     def values():
         for msg in read_messages(bag_dir, topics=list(ports)):
             stamp, value = PORTS[ports[msg.topic]].decode(msg.data)
-            if (lo_ns is None or stamp >= lo_ns) and (hi_ns is None or stamp <= hi_ns):
-                yield ports[msg.topic], stamp, value
+            if hi_ns is not None and stamp > hi_ns:
+                continue
+            yield ports[msg.topic], stamp, value
 
     res = diagnose_twin_windows(values, ctx, SensorNoise(seed=seed), baseline=table, settings=settings,
                                 t_from_s=t_from_s, t_to_s=t_to_s, log=log)
