@@ -905,6 +905,9 @@ def run_live(config: RigConfig, *, bag_dir: Optional[Path] = None, record: bool 
 
         twin = LiveTwin(spec, context, executor, extra_nodes=extra_nodes)
         bridge.twin_monitor = made["monitor"]
+        # the rig's reference: the twin's own healthy prediction beside it (issue 12), the table until then
+        from .diagnosis.live_reference import LiveTwinReference
+        bridge.monitor.table = LiveTwinReference(bridge.monitor.table, lambda: made["monitor"].results)
         bridge.twin_op = [speed, load]
         bridge.coordinator = twin.coordinator
         startup = [math.nan]

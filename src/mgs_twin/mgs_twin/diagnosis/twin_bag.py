@@ -136,7 +136,6 @@ def _monitor_pass(values: Callable[[], Iterable[Tuple[str, int, Any]]], params: 
     for port, stamp, value in values():
         feed(mon, port, stamp, value, noise)
         out.extend(mon.poll())
-    out.extend(mon.flush())
     return [r for r in out if (t_from_ns is None or r.t_start_ns >= t_from_ns)
             and (t_to_ns is None or r.t_end_ns <= t_to_ns)]
 
