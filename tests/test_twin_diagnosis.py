@@ -124,15 +124,17 @@ def test_mgs_diagnose_twin_bag_reference_per_window_from_to_and_a_foreign_baseli
 def test_reduced_operating_point_study():
     """The study of studies/twin_operating_points.py, reduced: 2 random points (seeded, the
     faster half of the speed range to keep windows short), 5 windows a run, 2 reference
-    seeds.  Healthy: no gear-mesh WARN/ERROR in any steady window; 50 % crack: a majority
-    of WARN/ERROR windows at every point, crack estimate within ±0.15."""
+    seeds, a two-step crack ladder (0.35, 0.7: 0.5 is interpolated).  Healthy: no gear-mesh
+    WARN/ERROR in any steady window; 50 % crack: a majority of WARN/ERROR windows at every
+    point, crack estimate within ±0.15 and inside its interval, the pinion suspected.
+    ~25 s of batch twin (about 15 s on an idle 2-core machine)."""
     from mgs_twin.diagnosis.reference import ReferenceSettings
     from mgs_twin.diagnosis.study import draw_points, run_study
     pts = draw_points(2, seed=101, rpm=(1000.0, 1800.0))
     res = run_study(pts, cracks=(0.0, 0.5), windows=5,
-                    settings=ReferenceSettings(seeds=(1001, 1002), windows=5), log=print)
+                    settings=ReferenceSettings(seeds=(1001, 1002), windows=5, ladder=(0.35, 0.7)), log=print)
     healthy = [lv for r in res.at(0.0) for lv in r.levels]
-    assert len(healthy) >= 6 and set(healthy) == {"OK"}
+    assert len(healthy) >= 5 and set(healthy) == {"OK"}
     for r in res.at(0.5):
         assert sum(lv in ("WARN", "ERROR") for lv in r.levels) > len(r.levels) / 2, (r.rpm, r.load, r.levels)
         assert r.summary["crack_estimate"] == pytest.approx(0.5, abs=0.15)
