@@ -141,3 +141,31 @@ def test_reduced_operating_point_study():
         lo, hi = r.summary["crack_interval"]
         assert lo <= r.summary["crack_estimate"] <= hi
         assert r.summary["suspect"] == "pinion (input shaft)"
+
+
+def test_a_point_no_reference_covers_is_unknown_naming_it():
+    from mgs_monitor.diagnosis import Diagnosis
+    from mgs_monitor.monitor import ConditionMonitor, MonitorParams, WindowResult
+    from mgs_twin.diagnosis.reference import (ReferenceSet, ReferenceSettings, TwinContext, TwinReference,
+                                              build_twin_reference)
+    rng = np.random.default_rng(4)
+    wins = [WindowResult(0, 1, {"vib.fm4": 3.0 + 0.1 * rng.standard_normal()}, {"vib.fm4": "1"},
+                         Diagnosis({}, {}, None), {}) for _ in range(20)]
+    w = 1300 * 2 * np.pi / 60
+    ref = TwinReference(TwinContext(), w, 4.0, ReferenceSettings(), MonitorParams(), wins, [], 0.0, 0.0)
+    refs = ReferenceSet([ref], {(1700 * 2 * np.pi / 60, 9.5): "the twin cannot run it"})
+    got, note = refs.reference(w * 1.001, 4.02)                       # inside ±0.2 %, ±0.04 N*m
+    assert got["vib.fm4"][0] == pytest.approx(3.0, abs=0.05) and note.startswith("twin's healthy prediction at 1300")
+    got, note = refs.reference(w * 1.01, 4.0)                         # 1 % faster: not covered
+    assert got is None and "1313.0 rpm, 4.000 N*m is not covered" in note and "1300.0 rpm" in note
+    got, note = refs.reference(1700 * 2 * np.pi / 60, 9.5)
+    assert got is None and "the twin cannot run it" in note
+    with pytest.raises(ValueError, match="2100.0 rpm.*outside what the twin runs"):
+        build_twin_reference(TwinContext(), 2100 * 2 * np.pi / 60, 4.0)
+    # through the monitor: the gear mesh is UNKNOWN with that reason, never an alarm
+    from mgs_monitor.synthetic import GearSignal, feed, generate
+    mon = ConditionMonitor(MonitorParams(), baseline=refs)
+    mon.push_operating_point(0, 2 * np.pi * 25.0, 5.0)
+    res = feed(mon, generate(GearSignal(noise_std=0.05, impulse_amp=1.0, seed=3), 0.6))
+    assert res and all(r.diagnosis.levels["gear mesh"] == "UNKNOWN" for r in res)
+    assert "1500.0 rpm, 5.000 N*m is not covered by any reference" in res[0].diagnosis.reasons["gear mesh"]
