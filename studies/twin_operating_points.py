@@ -1,7 +1,7 @@
 """Issue 12, part B: the gear-mesh diagnosis of the twin's own recordings at random operating points.
 
     python studies/twin_operating_points.py [--points 20] [--seed 12] [--windows 12]
-        [--reference twin|table] [--cracks 0.1 0.25 0.5 0.75] [--out DIR]
+        [--reference twin|table] [--cracks 0.1 0.25 0.5 0.75] [--out DIR] [--point RPM NM ...]
 
 Draws ``--points`` operating points at random (seeded) over 300-1800 rpm ×
 1-9 N*m, none on the shipped grid (500/1000/1500 rpm × 2/5/8 N*m), runs the
@@ -36,13 +36,15 @@ def main(argv=None) -> int:
     ap.add_argument("--reference", choices=("twin", "table"), default="twin")
     ap.add_argument("--cracks", type=float, nargs="+", default=[0.1, 0.25, 0.5, 0.75])
     ap.add_argument("--out", type=Path, help="folder for twin_roc.png and twin_roc.md")
+    ap.add_argument("--point", type=float, nargs=2, action="append", metavar=("RPM", "NM"),
+                    help="this operating point instead of random ones (repeatable)")
     a = ap.parse_args(argv)
 
     from mgs_twin.baselines import load_shipped
     from mgs_twin.diagnosis.study import draw_points, roc, run_study, verdict_rates
 
     load = os.getloadavg()[0]
-    pts = draw_points(a.points, a.seed)
+    pts = [tuple(p) for p in a.point] if a.point else draw_points(a.points, a.seed)
     table = load_shipped()[0] if a.reference == "table" else None
     print(f"{len(pts)} operating points (seed {a.seed}), reference: "
           f"{'the shipped table' if table is not None else 'the twin at the measured point'}; "
