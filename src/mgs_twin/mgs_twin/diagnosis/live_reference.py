@@ -15,7 +15,9 @@ monitor's recent steady windows at the rig window's operating point:
   diagnosis's floors on top; no coverage-edge term (that would take batch
   runs beside a real-time twin on a loaded machine: the follow thresholds
   bound the mismatch instead);
-* until ``min_windows`` such windows exist (start-up, after the twin followed
+* until ``min_windows`` (20: the spread of fewer windows is itself too
+  uncertain for a 3.8 σ limit: with n = 8 a t-distribution's tail beyond it
+  is several times the normal one's) such windows exist (start-up, after the twin followed
   a change) the fallback (the shipped table with its leave-one-out spread,
   UNKNOWN outside it) is used and the note says so.
 """
@@ -37,7 +39,7 @@ class LiveTwinReference:
     windows : a callable returning the twin monitor's results so far (list, time order).
     """
 
-    def __init__(self, fallback, windows: Callable[[], Sequence[WindowResult]], min_windows: int = 8,
+    def __init__(self, fallback, windows: Callable[[], Sequence[WindowResult]], min_windows: int = 20,
                  max_windows: int = 60, speed_tol_rel: float = 0.01, speed_tol_abs: float = 0.5,
                  load_tol_rel: float = 0.05, load_tol_abs: float = 0.1) -> None:
         self.fallback, self.windows = fallback, windows
