@@ -38,6 +38,10 @@ def main(argv=None) -> int:
     ap.add_argument("--out", type=Path, help="folder for twin_roc.png and twin_roc.md")
     ap.add_argument("--point", type=float, nargs=2, action="append", metavar=("RPM", "NM"),
                     help="this operating point instead of random ones (repeatable)")
+    ap.add_argument("--part", metavar="I/N", help="run only the I-th of N shares of the points (1-based) and "
+                    "write the per-window results to --save (merge the shares with --merge)")
+    ap.add_argument("--save", type=Path, help="JSON file of the per-window results")
+    ap.add_argument("--merge", type=Path, nargs="+", help="print the figures of saved shares, run nothing")
     a = ap.parse_args(argv)
 
     from mgs_twin.baselines import load_shipped
@@ -50,15 +54,35 @@ def main(argv=None) -> int:
           f"{'the shipped table' if table is not None else 'the twin at the measured point'}; "
           f"load average {load:.1f} at the start")
     cracks = [0.0] + [c for c in a.cracks if c > 0]
-    res = run_study(pts, cracks=cracks, windows=a.windows, table=table)
+    from mgs_twin.diagnosis.study import StudyResult, load_result, save_result
+    if a.merge:
+        res = StudyResult()
+        for f in a.merge:
+            part = load_result(f)
+            res.runs += part.runs
+            res.wall_s += part.wall_s
+            res.bag_sim_s += part.bag_sim_s
+            res.costs += part.costs
+        pts = sorted({(r.rpm, r.load) for r in res.runs})
+        cracks = sorted({r.crack for r in res.runs})
+    else:
+        if a.part:
+            i, n = (int(x) for x in a.part.split("/"))
+            pts = pts[i - 1::n]
+        res = run_study(pts, cracks=cracks, windows=a.windows, table=table)
+        if a.save:
+            save_result(res, a.save)
+            print(f"saved {a.save}")
     healthy = res.at(0.0)
-    n_h = sum(len(r.levels) for r in healthy)
+    n_h = sum(l != "UNKNOWN" for r in healthy for l in r.levels)     # diagnosed steady windows
     fa = sum(l in ("WARN", "ERROR") for r in healthy for l in r.levels)
     print(f"\nhealthy: {fa} false-alarm windows (gear mesh WARN/ERROR) of {n_h} steady windows "
-          f"at {len(healthy)} points; UNKNOWN {sum(l == 'UNKNOWN' for r in healthy for l in r.levels)}")
+          f"at {len(healthy)} points diagnosed; UNKNOWN (settling, not diagnosed) "
+          f"{sum(l == 'UNKNOWN' for r in healthy for l in r.levels)}")
     for c in cracks[1:]:
         runs = res.at(c)
-        det = [r for r in runs if r.levels and sum(l in ("WARN", "ERROR") for l in r.levels) > len(r.levels) / 2]
+        det = [r for r in runs if r.levels and sum(l in ("WARN", "ERROR") for l in r.levels)
+               > sum(l != "UNKNOWN" for l in r.levels) / 2]
         fa_w, det_w = verdict_rates(res, c)
         est = [(r, r.summary["crack_estimate"]) for r in runs]
         ok = [e for _, e in est if e is not None and abs(e - c) <= 0.15]
@@ -84,16 +108,16 @@ def main(argv=None) -> int:
     table_md = "\n".join(lines)
     print(f"\nROC of the gear-mesh statistic (largest one-sided fault score over {m} fault indicators; "
           f"verdict WARN at z >= {z_warn:.2f}), {n_h} healthy windows:\n" + table_md)
-    refs = res.references
-    sim = sum(r.sim_s for r in refs)
-    print(f"\ncost: {len(refs)} references, {sim:.0f} s of batch twin in {sum(r.wall_s for r in refs):.0f} s wall "
+    costs = res.costs or [(r.sim_s, r.wall_s) for r in res.references]
+    sim = sum(c[0] for c in costs)
+    print(f"\ncost: {len(costs)} references, {sim:.0f} s of batch twin in {sum(c[1] for c in costs):.0f} s wall "
           f"({sim / max(res.bag_sim_s, 1e-9):.2f} s of batch twin per s of recording, all depths); study wall "
           f"{res.wall_s:.0f} s; load average {os.getloadavg()[0]:.1f} at the end")
     if a.out:
         a.out.mkdir(parents=True, exist_ok=True)
         md = (f"# ROC of the gear-mesh verdict on twin data (issue 12)\n\n"
               f"`python studies/twin_operating_points.py --points {a.points} --seed {a.seed} --windows {a.windows} "
-              f"--out {a.out}`: {len(pts)} random operating points over 300-1800 rpm × 1-9 N*m (none on the "
+              f"--out {a.out}` (or its --part shares merged): {len(pts)} random operating points over 300-1800 rpm × 1-9 N*m (none on the "
               f"grid), reference: the twin's healthy prediction at the measured point, {n_h} healthy steady "
               f"windows.  Statistic: the largest one-sided score of the gear-mesh fault indicators; the "
               f"verdict is WARN at z >= {z_warn:.2f} (3 σ Šidák-corrected over {m}).\n\n{table_md}\n")

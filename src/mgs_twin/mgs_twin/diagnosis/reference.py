@@ -68,6 +68,8 @@ from ..scenario import RPM_TO_RAD_S, Scenario, parse_scenario
 
 #: Noise seeds of a reference's healthy runs (apart from the seeds the twin's bags use by default).
 REFERENCE_SEEDS = (1001, 1002, 1003)
+#: The longest healthy reference run, in windows after the settling time (build_twin_reference).
+MAX_SPAN_WINDOWS = 60
 #: A calibrated indicator changes over the ladder by more than this many healthy spreads.
 CAL_MIN_SIGMA = 3.0
 
@@ -148,7 +150,7 @@ def _twin_range() -> Tuple[float, float]:
 
 
 def run_windows(ctx: TwinContext, speed: float, load: float, crack: float, seed, settings: ReferenceSettings,
-                params: MonitorParams):
+                params: MonitorParams, until_s: float = 0.0):
     """The steady windows of one batch-twin run at (speed [rad/s], load [N*m], crack [1]),
     fed from t = 0 as a bag is, and its simulated duration [s].
 
@@ -162,7 +164,7 @@ def run_windows(ctx: TwinContext, speed: float, load: float, crack: float, seed,
     from ..schedule import run_batch
     seeds = tuple(seed) if isinstance(seed, (tuple, list)) else (seed,)
     window_s = params.revolutions_per_window * 2 * math.pi / max(speed, 1e-9)
-    duration = settings.settle_s + (settings.windows + 1.5) * window_s
+    duration = max(settings.settle_s + (settings.windows + 1.5) * window_s, until_s + 1.5 * window_s)
     sc = ctx.scenario(speed / RPM_TO_RAD_S, load, crack, duration, seeds[0])
     mons = [(ConditionMonitor(params), SensorNoise(seed=s), []) for s in seeds]
 
@@ -310,9 +312,17 @@ def estimate_crack(indicators: Mapping[str, float],
 
 def build_twin_reference(ctx: TwinContext, speed: float, load: float,
                          settings: ReferenceSettings = ReferenceSettings(),
-                         params: Optional[MonitorParams] = None, log=None) -> TwinReference:
+                         params: Optional[MonitorParams] = None, log=None, until_s: float = 0.0) -> TwinReference:
     """Run the batch twin healthy at (speed [rad/s], load [N*m]) over ``settings.seeds``
     (and at the two coverage edges) and return the reference.
+
+    until_s : the healthy runs last at least this long [s] (capped at ``settle_s`` +
+    ``MAX_SPAN_WINDOWS`` windows): the windows of a recording that starts at this
+    operating point are then compared with windows over the same span of the twin's
+    run.  Measured (study seed 12, 1305.7 rpm, 1.92 N*m: light load): a healthy
+    recording's window at 2.81-3.00 s had gear.ser_mesh3 2.5 x the reference's mean,
+    whose runs ended at 2.9 s; the twin's "steady" state at light load still evolves
+    over seconds.
 
     Raises ValueError when the point is outside what the twin runs (named).
     """
@@ -325,7 +335,9 @@ def build_twin_reference(ctx: TwinContext, speed: float, load: float,
     t0 = time.monotonic()
     windows: List[WindowResult] = []
     sim = 0.0
-    by_seed, sim = run_windows(ctx, speed, load, 0.0, tuple(settings.seeds), settings, params)
+    window_s = params.revolutions_per_window * 2 * math.pi / speed
+    until = min(until_s, settings.settle_s + MAX_SPAN_WINDOWS * window_s)
+    by_seed, sim = run_windows(ctx, speed, load, 0.0, tuple(settings.seeds), settings, params, until)
     for seed in settings.seeds:
         windows += by_seed[seed]
     edges = []

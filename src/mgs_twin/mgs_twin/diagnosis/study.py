@@ -70,6 +70,7 @@ class StudyResult:
     references: List[TwinReference] = field(default_factory=list)
     wall_s: float = 0.0
     bag_sim_s: float = 0.0
+    costs: List[Tuple[float, float]] = field(default_factory=list)   # (sim s, wall s) per reference, when loaded
 
     def at(self, crack: float) -> List[RunOutcome]:
         return [r for r in self.runs if r.crack == crack]
@@ -152,3 +153,26 @@ def verdict_rates(result: StudyResult, crack: float, warn_sigma: float = 3.0) ->
         lv = [l for r in runs for l in r.levels]
         return sum(l in (WARN, ERROR) for l in lv) / len(lv) if lv else math.nan
     return rate(result.at(0.0)), rate(result.at(crack))
+
+
+def save_result(res: StudyResult, path) -> None:
+    """The per-window outcome (no references) as JSON, to merge the shares of a study."""
+    import json
+    doc = {"wall_s": res.wall_s, "bag_sim_s": res.bag_sim_s,
+           "costs": [(r.sim_s, r.wall_s) for r in res.references] + list(res.costs),
+           "runs": [{"rpm": r.rpm, "load": r.load, "crack": r.crack, "levels": r.levels,
+                     "scores": [[None if not math.isfinite(z) else z, m] for z, m in r.scores],
+                     "summary": {k: v for k, v in r.summary.items() if k != "reference_cost"}} for r in res.runs]}
+    with open(path, "w", encoding="utf-8") as f:
+        json.dump(doc, f)
+
+
+def load_result(path) -> StudyResult:
+    import json
+    with open(path, encoding="utf-8") as f:
+        doc = json.load(f)
+    res = StudyResult(wall_s=doc["wall_s"], bag_sim_s=doc["bag_sim_s"], costs=[tuple(c) for c in doc["costs"]])
+    for r in doc["runs"]:
+        res.runs.append(RunOutcome(r["rpm"], r["load"], r["crack"], r["levels"],
+                                   [(math.nan if z is None else z, m) for z, m in r["scores"]], r["summary"]))
+    return res

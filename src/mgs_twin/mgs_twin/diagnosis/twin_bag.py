@@ -110,6 +110,19 @@ def check_geometry(table: BaselineTable, path: Any, ctx: TwinContext) -> None:
             f"from another rig or geometry does not apply")
 
 
+def settled(results: Sequence[WindowResult]) -> List[WindowResult]:
+    """The steady windows whose previous window (in the recording) was steady too.
+
+    Measured (study seed 12, 1305.7 rpm, 1.92 N*m): the window at 0.61 s, steady by the
+    monitor's rule (speed within 0.5 %, i_q within 1 %) between two transient ones, was
+    still in the start-up overshoot (1312.8 rpm) and scored gear mesh ERROR (+7.5 σ on
+    vib.ser_mesh3) against the twin run at that speed.
+    """
+    def ok(r):
+        return r.valid and not any(v.startswith("transient") for v in r.diagnosis.reasons.values())
+    return [r for prev, r in zip(results, results[1:]) if ok(prev) and ok(r)]
+
+
 def _group(points: Sequence[Tuple[float, float]], settings: ReferenceSettings) -> List[List[int]]:
     """Indices of ``points`` (speed [rad/s], load [N*m]) grouped: a point joins the first
     group whose median is within the reference coverage of it, else starts a group."""
@@ -163,16 +176,17 @@ def diagnose_twin_windows(values: Callable[[], Iterable[Tuple[str, int, Any]]], 
     source: Any = baseline
     if baseline is None:
         first = _monitor_pass(values, params, None, noise, f_ns, t_ns)
-        st = steady(first)
+        st = settled(first)
         points = [(r.indicators["op.speed_ref"], r.indicators["op.load_torque"]) for r in st]
         cache = cache if cache is not None else []
         for g in _group(points, settings):
             sp = float(np.median([points[i][0] for i in g]))
             ld = float(np.median([points[i][1] for i in g]))
+            until = max(st[i].t_end_ns for i in g) * 1e-9
             hit = next((r for r in cache if r.covers(sp, ld) and r.ctx == ctx), None)
             if hit is None:
                 try:
-                    hit = build_twin_reference(ctx, sp, ld, settings, params, log=log)
+                    hit = build_twin_reference(ctx, sp, ld, settings, params, log=log, until_s=until)
                 except (ValueError, ScenarioError) as exc:
                     uncovered[(sp, ld)] = str(exc)
                     log(f"no reference at {sp / RPM_TO_RAD_S:.1f} rpm, {ld:.3f} N*m: {exc}")
@@ -181,6 +195,16 @@ def diagnose_twin_windows(values: Callable[[], Iterable[Tuple[str, int, Any]]], 
             refs.append(hit)
         source = ReferenceSet(refs, uncovered)
     results = _monitor_pass(values, params, source, noise, f_ns, t_ns)
+    calm = set(id(r) for r in settled(results))
+    for i, r in enumerate(results):
+        d = r.diagnosis
+        if r.valid and id(r) not in calm and not any(v.startswith("transient") for v in d.reasons.values()):
+            why = ("settling: the first steady window after a transient (or the recording's start) is not "
+                   "diagnosed (the start-up overshoot still decays in it)")
+            results[i] = dataclasses.replace(r, diagnosis=dataclasses.replace(
+                d, levels={k: UNKNOWN for k in d.levels}, reasons={**{k: why for k in d.levels},
+                                                                   **({"data": d.reasons["data"]} if "data" in d.reasons else {})},
+                crack_estimate=None))
     used: List[Optional[TwinReference]] = []
     out: List[WindowResult] = []
     stats: List[Tuple[float, int]] = []
