@@ -137,7 +137,10 @@ def test_replay_into_monitor_equals_live_and_offline(live, tmp_path, domain_id):
     for w, r in zip(report["windows"], rep.windows):
         assert (w["t_start_s"], w["t_end_s"]) == (r.t_start_ns * 1e-9, r.t_end_ns * 1e-9)
         _same_indicators(w["indicators"], r.indicators)
-        assert w["levels"] == dict(r.diagnosis.levels)
+        # (a twin bag's offline verdicts are against the twin's own prediction at the measured
+        # operating point and leave the first steady window after a transient undiagnosed)
+        if not w["reasons"].get("gear mesh", "").startswith("settling"):
+            assert w["levels"] == dict(r.diagnosis.levels)
     assert (tmp_path / "report" / "report.json").is_file()
 
     # (b) `mgs replay` (another process) into a MonitorNode here
