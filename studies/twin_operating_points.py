@@ -69,7 +69,7 @@ def main(argv=None) -> int:
         if a.part:
             i, n = (int(x) for x in a.part.split("/"))
             pts = pts[i - 1::n]
-        res = run_study(pts, cracks=cracks, windows=a.windows, table=table)
+        res = run_study(pts, cracks=cracks, windows=a.windows, table=table, save=a.save)
         if a.save:
             save_result(res, a.save)
             print(f"saved {a.save}")

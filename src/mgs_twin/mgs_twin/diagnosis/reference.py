@@ -43,7 +43,7 @@ The crack calibration at the point (the twin's own gearbox only)
 ----------------------------------------------------------------
 The ladder runs the twin at the reference's operating point with crack
 depths ``ladder`` (default 0.3, 0.6, 0.9; healthy = the reference itself),
-one noise seed.  A fault indicator is calibrated when its depth means are
+one noise seed, half the reference's windows.  A fault indicator is calibrated when its depth means are
 strictly monotone with every step at least 5 % of the total change, and the
 total change exceeds ``CAL_MIN_SIGMA`` healthy spreads.  A window's
 estimate is the median over the calibrated indicators of the monotone
@@ -261,8 +261,10 @@ class TwinReference:
         st, p = self.settings, self.params
         t0 = time.monotonic()
         by_depth: Dict[float, Tuple[Dict[str, float], Dict[str, float]]] = {0.0: (self.mean, self.within)}
+        # the crack's change is many spreads: half the windows suffice for the ladder's means
+        lst = replace(st, windows=max(4, st.windows // 2))
         for d in st.ladder:
-            w, sim = run_windows(self.ctx, self.speed, self.load, d, st.seeds[0], st, p)
+            w, sim = run_windows(self.ctx, self.speed, self.load, d, st.seeds[0], lst, p)
             self.sim_s += sim
             m, s, _ = _stats(w)
             by_depth[d] = (m, s)

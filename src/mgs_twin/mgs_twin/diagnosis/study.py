@@ -95,7 +95,7 @@ def recorded_values(ctx: TwinContext, rpm: float, load: float, crack: float, see
 def run_study(points: Sequence[Tuple[float, float]], cracks: Sequence[float] = (0.0, 0.1, 0.25, 0.5, 0.75),
               windows: int = 12, settings: ReferenceSettings = ReferenceSettings(), bag_seed: int = 7,
               table: Optional[BaselineTable] = None, ctx: TwinContext = STUDY_CONTEXT,
-              log: Callable[[str], None] = print) -> StudyResult:
+              log: Callable[[str], None] = print, save=None) -> StudyResult:
     """Each point × each crack depth: a run of ``settings.settle_s`` + ``windows``
     windows (noise seed ``bag_seed`` + point index), diagnosed against the twin's
     prediction (``table=None``) or ``table``.  References are made once per point."""
@@ -126,6 +126,9 @@ def run_study(points: Sequence[Tuple[float, float]], cracks: Sequence[float] = (
                 f"{np.median([z for z, _ in scores]) if scores else math.nan:.1f}"
                 + (f", crack {est:.2f} [{summ['crack_interval'][0]:.2f}, {summ['crack_interval'][1]:.2f}]"
                    if est is not None else "") + f"  ({time.monotonic() - t0:.0f} s)")
+        if save is not None:              # after every point: a share interrupted keeps what it did
+            res.wall_s = time.monotonic() - t0
+            save_result(res, save)
     res.wall_s = time.monotonic() - t0
     return res
 
