@@ -100,7 +100,8 @@ def test_mgs_diagnose_twin_bag_reference_per_window_from_to_and_a_foreign_baseli
     _write_twin_bag(bag, 1312.0, 4.4, 0.0, 2.2)          # between the grid points
     assert main(["diagnose", str(bag), "--out", str(tmp_path / "r"), "--no-figures", "--from", "0.9"]) == 0
     rep = json.loads((tmp_path / "r" / "report.json").read_text())
-    steady = [w for w in rep["windows"] if not any(v.startswith("transient") for v in w["reasons"].values())]
+    steady = [w for w in rep["windows"] if not any(v.startswith(("transient", "settling"))
+                                                   for v in w["reasons"].values())]
     assert len(steady) >= 4 and all(w["t_start_s"] >= 0.9 for w in rep["windows"])
     for w in steady:
         assert w["levels"]["gear mesh"] == "OK", w["reasons"]["gear mesh"]

@@ -43,7 +43,7 @@ The crack calibration at the point (the twin's own gearbox only)
 ----------------------------------------------------------------
 The ladder runs the twin at the reference's operating point with crack
 depths ``ladder`` (default 0.3, 0.6, 0.9; healthy = the reference itself),
-one noise seed, half the reference's windows.  A fault indicator is calibrated when its depth means are
+one noise seed, over the same span as the healthy runs.  A fault indicator is calibrated when its depth means are
 strictly monotone with every step at least 5 % of the total change, and the
 total change exceeds ``CAL_MIN_SIGMA`` healthy spreads.  A window's
 estimate is the median over the calibrated indicators of the monotone
@@ -222,6 +222,7 @@ class TwinReference:
         self.spread = {k: math.sqrt(self.within[k] ** 2 * (1 + 1 / max(self.n[k], 1)) + self.edge_shift[k] ** 2)
                        for k in self.mean}
         self.sim_s, self.wall_s = sim_s, wall_s
+        self.until_s = 0.0          # the healthy runs' span (build_twin_reference)
         self._calibration: Optional[List[Tuple[CrackCalibration, Dict[float, float]]]] = None
 
     # ------------------------------------------------------------------ coverage
@@ -261,10 +262,12 @@ class TwinReference:
         st, p = self.settings, self.params
         t0 = time.monotonic()
         by_depth: Dict[float, Tuple[Dict[str, float], Dict[str, float]]] = {0.0: (self.mean, self.within)}
-        # the crack's change is many spreads: half the windows suffice for the ladder's means
-        lst = replace(st, windows=max(4, st.windows // 2))
+        # over the same span as the healthy runs: the indicators still evolve over seconds at
+        # light load (build_twin_reference); measured (study seed 12, 584 rpm, 2.43 N*m): a ladder
+        # of half the windows, over a shorter span, estimated a 50 % crack at 0.19 (0.00-0.80),
+        # the full one at 0.54 (0.33-0.63)
         for d in st.ladder:
-            w, sim = run_windows(self.ctx, self.speed, self.load, d, st.seeds[0], lst, p)
+            w, sim = run_windows(self.ctx, self.speed, self.load, d, st.seeds[0], st, p, self.until_s)
             self.sim_s += sim
             m, s, _ = _stats(w)
             by_depth[d] = (m, s)
@@ -356,6 +359,7 @@ def build_twin_reference(ctx: TwinContext, speed: float, load: float,
         raise ValueError(f"the twin at {rpm:.1f} rpm, {load:.3f} N*m gave {len(windows)} steady windows: "
                          f"no reference")
     ref = TwinReference(ctx, speed, load, settings, params, windows, edges, sim, time.monotonic() - t0)
+    ref.until_s = until
     if log is not None:
         log(f"reference: {ref.describe()}: {sim:.1f} s of batch twin in {ref.wall_s:.1f} s wall")
     return ref

@@ -175,8 +175,9 @@ def diagnose_twin_windows(values: Callable[[], Iterable[Tuple[str, int, Any]]], 
     uncovered: Dict[Tuple[float, float], str] = {}
     source: Any = baseline
     if baseline is None:
-        first = _monitor_pass(values, params, None, noise, f_ns, t_ns)
-        st = settled(first)
+        first = _monitor_pass(values, params, None, noise, None, None)
+        st = [r for r in settled(first) if (f_ns is None or r.t_start_ns >= f_ns)
+              and (t_ns is None or r.t_end_ns <= t_ns)]
         points = [(r.indicators["op.speed_ref"], r.indicators["op.load_torque"]) for r in st]
         cache = cache if cache is not None else []
         for g in _group(points, settings):
@@ -194,7 +195,7 @@ def diagnose_twin_windows(values: Callable[[], Iterable[Tuple[str, int, Any]]], 
                 cache.append(hit)
             refs.append(hit)
         source = ReferenceSet(refs, uncovered)
-    results = _monitor_pass(values, params, source, noise, f_ns, t_ns)
+    results = _monitor_pass(values, params, source, noise, None, None)
     calm = set(id(r) for r in settled(results))
     for i, r in enumerate(results):
         d = r.diagnosis
@@ -260,6 +261,9 @@ def diagnose_twin_windows(values: Callable[[], Iterable[Tuple[str, int, Any]]], 
             d = dataclasses.replace(d, crack_estimate=None)
         out.append(dataclasses.replace(r, diagnosis=d))
         used.append(ref)
+    inside = [i for i, r in enumerate(out) if (f_ns is None or r.t_start_ns >= f_ns)
+              and (t_ns is None or r.t_end_ns <= t_ns)]
+    out, used, stats = [out[i] for i in inside], [used[i] for i in inside], [stats[i] for i in inside]
     wall = time.monotonic() - t0
     span = (out[-1].t_end_ns - out[0].t_start_ns) * 1e-9 if out else 0.0
     sim = sum(r.sim_s for r in refs)
