@@ -134,10 +134,12 @@ def test_reduced_operating_point_study():
     pts = draw_points(2, seed=101, rpm=(1000.0, 1800.0))
     res = run_study(pts, cracks=(0.0, 0.5), windows=5,
                     settings=ReferenceSettings(seeds=(1001, 1002), windows=5, ladder=(0.35, 0.7)), log=print)
-    healthy = [lv for r in res.at(0.0) for lv in r.levels]
+    # (UNKNOWN: the first steady window after the start-up transient is "settling", not diagnosed)
+    healthy = [lv for r in res.at(0.0) for lv in r.levels if lv != "UNKNOWN"]
     assert len(healthy) >= 5 and set(healthy) == {"OK"}
     for r in res.at(0.5):
-        assert sum(lv in ("WARN", "ERROR") for lv in r.levels) > len(r.levels) / 2, (r.rpm, r.load, r.levels)
+        diagnosed = [lv for lv in r.levels if lv != "UNKNOWN"]
+        assert sum(lv in ("WARN", "ERROR") for lv in diagnosed) > len(diagnosed) / 2, (r.rpm, r.load, r.levels)
         assert r.summary["crack_estimate"] == pytest.approx(0.5, abs=0.15)
         lo, hi = r.summary["crack_interval"]
         assert lo <= r.summary["crack_estimate"] <= hi
