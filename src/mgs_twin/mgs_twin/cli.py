@@ -3,7 +3,7 @@
     mgs run [SCENARIO] [--speed RPM] [--load NM] [--crack RATIO] [--duration S]
             [--step US] [--seed N] [--controller pi|smc] [--bag DIR | --no-bag]
             [--processes] [--rate X] [--domain N] [--topics T ...] [--exclude-topics T ...]
-    mgs diagnose BAG [--out DIR] [--no-figures] [[--rig CONFIG] --baseline FILE] [--channel NAME] [--from S] [--to S]
+    mgs diagnose BAG [--out DIR] [--no-figures] [--baseline FILE] [--rig CONFIG] [--channel NAME] [--from S] [--to S]
     mgs bag info BAG
     mgs bag recover BAG [--no-keep-original]
     mgs bag import FILE... --rig CONFIG -o BAG [--sample-rate HZ] [--load L]
@@ -319,14 +319,17 @@ def _dispatch(a) -> int:
             print(f"{name:16s} {load_scenario(name).description}")
         return 0
     if (a.verb == "bag" and a.bag_verb == "import") or a.verb == "baseline" or (
-            a.verb == "diagnose" and (a.rig is not None or a.baseline is not None or _is_rig_bag(a.bag))):
+            a.verb == "diagnose" and (a.rig is not None or _is_rig_bag(a.bag))):
+        # a rig's bag (imported, or named by --rig): the rig path; a twin bag, with or without a table
+        # given by --baseline: the twin's path (mgs_twin.diagnosis.twin_bag)
         from .rig.cli import main_rig
         return main_rig(a)
     from .bag import BagError
     try:
         if a.verb == "diagnose":
             from .api import diagnose_bag
-            diagnose_bag(a.bag, a.out, figures=not a.no_figures)
+            diagnose_bag(a.bag, a.out, figures=not a.no_figures, baseline=a.baseline, t_from=a.t_from,
+                         t_to=a.t_to)
             return 0
         if a.verb == "bag" and a.bag_verb == "info":
             from .bag import format_info, info

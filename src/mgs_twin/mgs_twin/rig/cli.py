@@ -39,7 +39,9 @@ def add_baseline_parser(sub) -> None:
 
 def add_diagnose_options(d) -> None:
     d.add_argument("--rig", metavar="CONFIG", help="a rig bag: the rig's description")
-    d.add_argument("--baseline", type=Path, metavar="FILE", help="a rig bag: its healthy reference")
+    d.add_argument("--baseline", type=Path, metavar="FILE",
+                   help="a rig bag: its learned healthy reference (mgs baseline learn); a twin bag: a reference "
+                        "table instead of the twin's healthy prediction at each measured operating point")
     d.add_argument("--channel", metavar="NAME", help="a rig bag: the vibration channel(s) (default: the "
                    "reference's)")
     d.add_argument("--from", dest="t_from", type=float, metavar="S", help="from S s after the first sample")
