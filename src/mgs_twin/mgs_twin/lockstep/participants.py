@@ -16,7 +16,7 @@ PHYSICS = ("full", "trivial")
 
 
 def _trivial(name: str, scenario: Scenario, overrides=None):
-    from mgs_twin.lockstep.protocol import trivial
+    from mgs_twin.lockstep import trivial
     return {"controller": trivial.TrivialController, "motor": trivial.TrivialDrive,
             "gearbox": trivial.TrivialGearbox}[name]()
 
