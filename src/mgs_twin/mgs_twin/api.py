@@ -265,14 +265,17 @@ def _run_twin(scenario: Scenario, *, bag_dir, record, processes, rate, domain_id
 
 def diagnose_bag(bag_dir: Path, out_dir: Optional[Path] = None, figures: bool = True,
                  log: Callable[[str], None] = print, baseline: Optional[Path] = None,
-                 t_from: Optional[float] = None, t_to: Optional[float] = None) -> Dict[str, Any]:
+                 t_from: Optional[float] = None, t_to: Optional[float] = None,
+                 rig: Optional[Path] = None) -> Dict[str, Any]:
     """Run the monitor over a bag offline (no ROS graph) and write ``report.json``
     (and ``report.png``) into ``out_dir`` (default: the bag folder).
 
     A bag the twin recorded (its stored scenario) is diagnosed against the twin's
     own healthy prediction at each measured operating point, or against the table
     ``baseline`` when given (:mod:`mgs_twin.diagnosis.twin_bag`); ``t_from`` /
-    ``t_to`` [s] keep the windows inside that span of the recording."""
+    ``t_to`` [s] keep the windows inside that span of the recording.  A bag ``mgs live``
+    recorded is diagnosed as the rig (its config: ``rig``, else the stored one), the
+    twin's residuals apart (:mod:`mgs_twin.diagnosis.live_bag`)."""
     from .bag import info, read_messages
     from mgs_twin.wire.conversions import PORTS, type_name
 
@@ -296,6 +299,12 @@ def diagnose_bag(bag_dir: Path, out_dir: Optional[Path] = None, figures: bool = 
                          f"(the monitor needs {', '.join('/mgs/' + PORTS[p].topic for p in MONITOR_PORTS)}, "
                          f"any namespace; the bag has: {', '.join(sorted(bi.topics)) or 'no topics'})")
     stored = bi.metadata.get("mgs_twin", {})
+    from .diagnosis.live_bag import is_live_bag
+    if is_live_bag(bi.metadata):
+        if baseline is not None:
+            raise ValueError(f"{bag_dir}: a live bag is diagnosed against the twin's healthy prediction; "
+                             f"--baseline {baseline} is not used for it")
+        return _diagnose_live_bag(bag_dir, bi.metadata, ns_topics, out_dir, figures, log, rig, t_from, t_to)
     if stored.get("scenario"):
         return _diagnose_twin_bag(bag_dir, stored, ns_topics, out_dir, figures, log, baseline, t_from, t_to)
     monitor = default_monitor()
@@ -349,5 +358,23 @@ def _diagnose_twin_bag(bag_dir: Path, stored: Dict[str, str], ports: Dict[str, s
         from mgs_twin.diagnosis.report import write_figure
         write_figure(bag_dir, wins, out_dir / "report.png")
     log(text)
+    log(f"report written to {out_dir / 'report.json'}" + (f" and {out_dir / 'report.png'}" if figures else ""))
+    return report
+
+
+def _diagnose_live_bag(bag_dir: Path, metadata, ports: Dict[str, str], out_dir, figures, log, rig, t_from,
+                       t_to) -> Dict[str, Any]:
+    """The live-bag path of :func:`diagnose_bag` (mgs_twin.diagnosis.live_bag): the rig diagnosed."""
+    from .diagnosis.live_bag import diagnose_live_bag, live_report
+    res = diagnose_live_bag(bag_dir, metadata, ports, rig=rig, t_from_s=t_from, t_to_s=t_to, log=log)
+    report = {"bag": str(bag_dir.name), "software_version": software_version(),
+              **live_report(res, t_from, t_to, summarize(res["windows"]))}
+    out_dir = bag_dir if out_dir is None else Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    (out_dir / "report.json").write_text(json.dumps(report, indent=1, default=float))
+    if figures:
+        from mgs_twin.diagnosis.report import write_figure
+        write_figure(bag_dir, res["windows"], out_dir / "report.png")
+    log(report["summary"])
     log(f"report written to {out_dir / 'report.json'}" + (f" and {out_dir / 'report.png'}" if figures else ""))
     return report

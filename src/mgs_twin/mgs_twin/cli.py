@@ -238,6 +238,15 @@ def _is_rig_bag(bag: Path) -> bool:
         return False            # the twin's path reports what is wrong with the bag
 
 
+def _is_live_bag(bag: Path) -> bool:
+    from .bag import BagError, info
+    from .diagnosis.live_bag import is_live_bag
+    try:
+        return is_live_bag(info(bag).metadata)
+    except (BagError, OSError):
+        return False
+
+
 class Terminated(KeyboardInterrupt):
     """SIGTERM, raised in the main thread like Ctrl-C's KeyboardInterrupt (verbs other
     than ``run`` and ``live``, which stop through :mod:`mgs_twin.guard.interrupt`)."""
@@ -319,7 +328,7 @@ def _dispatch(a) -> int:
             print(f"{name:16s} {load_scenario(name).description}")
         return 0
     if (a.verb == "bag" and a.bag_verb == "import") or a.verb == "baseline" or (
-            a.verb == "diagnose" and (a.rig is not None or _is_rig_bag(a.bag))):
+            a.verb == "diagnose" and not _is_live_bag(a.bag) and (a.rig is not None or _is_rig_bag(a.bag))):
         # a rig's bag (imported, or named by --rig): the rig path; a twin bag, with or without a table
         # given by --baseline: the twin's path (mgs_twin.diagnosis.twin_bag)
         from .rig.cli import main_rig
@@ -329,7 +338,7 @@ def _dispatch(a) -> int:
         if a.verb == "diagnose":
             from .api import diagnose_bag
             diagnose_bag(a.bag, a.out, figures=not a.no_figures, baseline=a.baseline, t_from=a.t_from,
-                         t_to=a.t_to)
+                         t_to=a.t_to, rig=a.rig)
             return 0
         if a.verb == "bag" and a.bag_verb == "info":
             from .bag import format_info, info

@@ -142,12 +142,14 @@ def _group(points: Sequence[Tuple[float, float]], settings: ReferenceSettings) -
 
 
 def _monitor_pass(values: Callable[[], Iterable[Tuple[str, int, Any]]], params: MonitorParams,
-                  source, noise: SensorNoise, t_from_ns: Optional[int], t_to_ns: Optional[int]
+                  source, noise: SensorNoise, t_from_ns: Optional[int], t_to_ns: Optional[int],
+                  feeder: Optional[Callable[[ConditionMonitor], Callable[[str, int, Any], None]]] = None
                   ) -> List[WindowResult]:
     mon = ConditionMonitor(params, baseline=source)
+    push = feeder(mon) if feeder is not None else (lambda port, stamp, value: feed(mon, port, stamp, value, noise))
     out: List[WindowResult] = []
     for port, stamp, value in values():
-        feed(mon, port, stamp, value, noise)
+        push(port, stamp, value)
         out.extend(mon.poll())
     return [r for r in out if (t_from_ns is None or r.t_start_ns >= t_from_ns)
             and (t_to_ns is None or r.t_end_ns <= t_to_ns)]
@@ -158,12 +160,17 @@ def diagnose_twin_windows(values: Callable[[], Iterable[Tuple[str, int, Any]]], 
                           settings: ReferenceSettings = ReferenceSettings(),
                           params: Optional[MonitorParams] = None, t_from_s: Optional[float] = None,
                           t_to_s: Optional[float] = None, cache: Optional[List[TwinReference]] = None,
-                          log: Callable[[str], None] = print) -> Dict[str, Any]:
+                          log: Callable[[str], None] = print,
+                          feeder: Optional[Callable[[ConditionMonitor], Callable[[str, int, Any], None]]] = None
+                          ) -> Dict[str, Any]:
     """The module docstring's steps 2-5 over ``values()`` (a callable returning the
     recording's (port, stamp [ns], value) in stamp order; called twice).
 
     cache : references made before (reused when they cover a group; new ones are
         appended), e.g. over the bags of one study.
+    feeder : given each pass's monitor, the function pushing one (port, stamp, value)
+        into it; default :func:`~mgs_twin.diagnosis.monitoring.feed` through ``noise``
+        (a live bag's rig messages: mgs_twin.diagnosis.live_bag).
     Returns {"windows": [WindowResult], "references": [TwinReference | None per
     window], "cost": {...}, "uncovered": {...}}.
     """
@@ -175,7 +182,7 @@ def diagnose_twin_windows(values: Callable[[], Iterable[Tuple[str, int, Any]]], 
     uncovered: Dict[Tuple[float, float], str] = {}
     source: Any = baseline
     if baseline is None:
-        first = _monitor_pass(values, params, None, noise, None, None)
+        first = _monitor_pass(values, params, None, noise, None, None, feeder)
         st = [r for r in settled(first) if (f_ns is None or r.t_start_ns >= f_ns)
               and (t_ns is None or r.t_end_ns <= t_ns)]
         points = [(r.indicators["op.speed_ref"], r.indicators["op.load_torque"]) for r in st]
@@ -195,7 +202,7 @@ def diagnose_twin_windows(values: Callable[[], Iterable[Tuple[str, int, Any]]], 
                 cache.append(hit)
             refs.append(hit)
         source = ReferenceSet(refs, uncovered)
-    results = _monitor_pass(values, params, source, noise, None, None)
+    results = _monitor_pass(values, params, source, noise, None, None, feeder)
     calm = set(id(r) for r in settled(results))
     for i, r in enumerate(results):
         d = r.diagnosis

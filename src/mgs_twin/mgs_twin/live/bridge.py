@@ -215,6 +215,23 @@ class SignalStats:
     silences: List[List[Optional[float]]] = field(default_factory=list)
 
 
+def decode_rig_message(sig: SignalConfig, cls, data: bytes) -> Tuple[Optional[int], Any]:
+    """(the rig's own stamp [ns] or None when ``sig`` is unstamped, the decoded message)
+    of one rig message's CDR bytes ``data`` (``cls``: its message class); raises on garbage.
+
+    The live bridge and ``mgs diagnose`` of a live bag (mgs_twin.diagnosis.live_bag) decode alike.
+    """
+    if sig.type in _PROJECT_TYPES:            # the project's frames: the numpy codec
+        stamp, msg = PORTS[_PROJECT_TYPES[sig.type]].decode(data)
+    elif sig.type in _FAST:                  # common types: generated CDR decoders (dicts)
+        msg = _FAST[sig.type].decode(data)
+        stamp = msg["stamp"] if sig.stamped else None
+    else:
+        msg = deserialize_message(data, cls)
+        stamp = time_ns(msg.header.stamp) if sig.stamped else None
+    return stamp, msg
+
+
 class RigBridgeNode(Node):
     """The rig's topics into the rig monitor, the bag and the twin's operating point
     (module docstring)."""
@@ -337,14 +354,7 @@ class RigBridgeNode(Node):
                                    f"{now - (st.last_recv_mono or now):.2f} s")
         st.last_recv_mono = now
         try:
-            if sig.type in _PROJECT_TYPES:            # the project's frames: the numpy codec
-                stamp, msg = PORTS[_PROJECT_TYPES[sig.type]].decode(data)
-            elif sig.type in _FAST:                  # common types: generated CDR decoders (dicts)
-                msg = _FAST[sig.type].decode(data)
-                stamp = msg["stamp"] if sig.stamped else None
-            else:
-                msg = deserialize_message(data, cls)
-                stamp = time_ns(msg.header.stamp) if sig.stamped else None
+            stamp, msg = decode_rig_message(sig, cls, data)
         except Exception as exc:  # noqa: BLE001 - a malformed message is rejected and counted
             self._reject(st, f"cannot decode as {sig.type}: {exc}")
             return
