@@ -4,6 +4,7 @@
             [--step US] [--seed N] [--controller pi|smc] [--bag DIR | --no-bag]
             [--processes] [--rate X] [--domain N] [--topics T ...] [--exclude-topics T ...]
     mgs diagnose BAG [--out DIR] [--no-figures] [--baseline FILE] [--rig CONFIG] [--channel NAME] [--from S] [--to S]
+                 (a live bag, `mgs live`: the rig diagnosed, the twin's residuals apart)
     mgs bag info BAG
     mgs bag recover BAG [--no-keep-original]
     mgs bag import FILE... --rig CONFIG -o BAG [--sample-rate HZ] [--load L]
