@@ -68,6 +68,13 @@ def test_live_bag_diagnoses_the_rig_with_twin_residuals_apart(domain_id, tmp_pat
         res = diagnose_live_bag(bag, bi.metadata, ports, cache=cache, log=lambda s: None)
         out[name] = (res, live_report(res, None, None, ""))
     assert len(cache) == 1
+    # every rig message from the start: those received before the twin's clock started are kept,
+    # in receive order, at log time 0 (the emulator publishes from before mgs live's twin starts)
+    from mgs_twin.bag import read_messages
+    early = [m for m in read_messages(cracked, topics=["/rig/encoder"]) if m.log_time_ns == 0]
+    assert len(early) >= 10, len(early)
+    stamps = [m.publish_time_ns for m in early]
+    assert stamps == sorted(stamps)
     for name, (res, rep) in out.items():
         assert rep["diagnosed"]["machine"] == "rig" and rep["diagnosed"]["rig"] == "emulator", name
         assert sum(rep["diagnosed"]["rejected_messages"].values()) == 0, rep["diagnosed"]

@@ -189,6 +189,11 @@ def confirmed_levels(results: List[WindowResult], subsystem: str, n: int = CONFI
     return out
 
 
+#: Rig messages kept from before the twin's clock started, written at log time 0 (~30 s of the
+#: emulator's 1,200 messages/s).
+EARLY_RIG_MESSAGES = 40_000
+
+
 class LiveError(RuntimeError):
     """The live twin cannot start (the message names the rig topic or value)."""
 
@@ -243,6 +248,8 @@ class RigBridgeNode(Node):
         self.config = config
         self.monitor = monitor
         self._writer_getter = writer_getter
+        self._early: List[Tuple[SignalConfig, bytes, int]] = []   # rig messages before the bag opened
+        self.early_rig_dropped = 0
         self.lag_warn_s = lag_warn_s
         self.coordinator = None           # set by run_live once the twin exists
         #: run rule: a subsystem is reported at the lowest level of its last N evaluated windows
@@ -323,16 +330,30 @@ class RigBridgeNode(Node):
             self._d_min_t = now
 
     def _bag_write(self, sig: SignalConfig, data: bytes, recv_wall_ns: int, stamp_ns: Optional[int]) -> None:
+        """Record one rig message as received: log time = receive time on the twin's clock, publish
+        time = the rig's own stamp (or the receive wall time of an unstamped type).  A message
+        received before the twin's clock started (or before the bag was open) is kept, in receive
+        order, and written at log time 0 once the bag is open (a bag's log times cannot be
+        negative), so a live bag holds every rig message from the start; at most
+        ``EARLY_RIG_MESSAGES`` are kept (the rest counted in ``early_rig_dropped``)."""
+        pub = stamp_ns if stamp_ns is not None and stamp_ns >= 0 else recv_wall_ns
         w = self._writer_getter()
         if w is None or self.sim0_wall_ns is None:
+            if len(self._early) < EARLY_RIG_MESSAGES:
+                self._early.append((sig, data, pub))
+            else:
+                self.early_rig_dropped += 1
             return
-        log_t = recv_wall_ns - self.sim0_wall_ns
-        if log_t < 0:
-            return
+        if self._early:
+            early, self._early = self._early, []
+            for e_sig, e_data, e_pub in early:
+                self._bag_append(w, e_sig, e_data, 0, e_pub)
+        self._bag_append(w, sig, data, max(recv_wall_ns - self.sim0_wall_ns, 0), pub)
+
+    def _bag_append(self, w, sig: SignalConfig, data: bytes, log_t: int, pub: int) -> None:
         if sig.topic not in self._topics_in_bag:
             w.add_topic(sig.topic, sig.type, QosProfileSpec.from_rclpy(RIG_QOS))
             self._topics_in_bag[sig.topic] = sig.type
-        pub = stamp_ns if stamp_ns is not None and stamp_ns >= 0 else recv_wall_ns
         w.write(sig.topic, data, log_time_ns=log_t, publish_time_ns=pub)
 
     def _reject(self, st: SignalStats, reason: str) -> None:
