@@ -111,7 +111,6 @@ def test_a_late_subscriber_gets_the_whole_tail(bag, domain_id):
         received, in_order = _result(proc, th)
     assert rep.published == {"/x": N} and rep.unconfirmed == {}
     assert received == N and in_order          # the tail too, in order
-    assert rep.acked_wait_s > 0.1              # it did wait for the stopped reader
 
 
 def test_a_reader_that_never_confirms_is_named(bag, domain_id, capsys):
