@@ -80,7 +80,7 @@ def test_a_subscription_node_stamping_with_now_needs_the_message_trigger(mgs_twi
 def test_a_node_without_use_sim_time_is_refused_at_start_up(mgs_twin):
     twin = start(mgs_twin, "ok", ros_args=[])
     # named at start-up (the node is not on /clock) or at its first message (a wall-clock stamp)
-    with pytest.raises(TwinError, match=r"misbehaving_controller.*(does not subscribe /clock|wall-clock time\?): "
+    with pytest.raises(TwinError, match=r"misbehaving_controller.*(does not subscribe /clock:|wall-clock time\?) "
                                         r"run it with use_sim_time:=true"):
         twin.run_until(0.01)
 
