@@ -243,11 +243,8 @@ def _run_twin(scenario: Scenario, *, bag_dir, record, processes, rate, domain_id
                 + (f"; the bag {bag_dir} keeps what was recorded" if record else ""))
     finally:
         rec = made.get("recorder")
-        if rec is not None and rec.info is None:
-            try:
-                rec.close()
-            except Exception as exc:  # noqa: BLE001 - report, keep what was recorded
-                log(f"closing the bag failed: {exc}")
+        if rec is not None:
+            rec.close_at_exit(log)
     counts = dict(rec.writer.counts) if record and rec is not None else {}
     on_disk = None
     if record and rec is not None and rec.info is None:     # not closed: count what is there

@@ -1089,11 +1089,8 @@ def _run_live(config: RigConfig, *, bag_dir, record, duration_s, domain_id, wait
             result = c.done.result()
     finally:
         rec = made.get("recorder")
-        if rec is not None and rec.info is None:
-            try:
-                rec.close()
-            except Exception as exc:  # noqa: BLE001 - report, keep what was recorded
-                log(f"closing the bag failed: {exc}")
+        if rec is not None:
+            rec.close_at_exit(log)
         executor.shutdown()
         bridge.destroy_node()
         if twin is not None:

@@ -161,6 +161,15 @@ class RecorderNode(ListenerNode):
                 raise
         return self.info
 
+    def close_at_exit(self, log) -> None:
+        """Close the bag if nobody has, at the end of a run however it ended: a failure to
+        close is logged (``log(text)``), not raised, so what was recorded stays as it is."""
+        if self.info is None:
+            try:
+                self.close()
+            except Exception as exc:  # noqa: BLE001 - report, keep what was recorded
+                log(f"closing the bag failed: {exc}")
+
     def on_stop(self) -> None:
         """Nothing yet: the stop grant and the messages still in flight on other topics
         (the final /clock, the last diagnostics) arrive in no fixed order, so whoever
