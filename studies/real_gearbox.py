@@ -22,10 +22,9 @@ README; Pandya & Parey, OpenEI submission 623, CC BY 4.0).
 from __future__ import annotations
 
 import argparse
-import math
 import sys
 import tempfile
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Dict, List, Optional, Sequence
 

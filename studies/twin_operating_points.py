@@ -20,7 +20,6 @@ this replaces: interpolation error read as a fault).
 from __future__ import annotations
 
 import argparse
-import math
 import os
 import sys
 from pathlib import Path

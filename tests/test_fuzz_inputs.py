@@ -22,7 +22,7 @@ from mgs_twin import cli  # noqa: E402
 from mgs_twin.config import ParameterError, check_parameter_file  # noqa: E402
 from mgs_twin.guard.step_bound import check_exchange_step  # noqa: E402
 from mgs_twin.rig.config import RigConfigError, parse_rig_config, rigs_dir  # noqa: E402
-from mgs_twin.scenario import ScenarioError, load_scenario, parse_scenario  # noqa: E402
+from mgs_twin.scenario import ScenarioError, load_scenario  # noqa: E402
 
 ANSWER_S = 5.0
 FUZZ = settings(derandomize=True, deadline=None, database=None, print_blob=True,

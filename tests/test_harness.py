@@ -21,7 +21,7 @@ import numpy as np
 import pytest
 
 from mgs_twin.scenario import ScenarioError, load_scenario
-from mgs_twin.testing import (HarnessError, TwinError, TwinHandle, lockstep_participant)
+from mgs_twin.testing import (HarnessError, TwinError, lockstep_participant)
 
 pytestmark = pytest.mark.ros
 

@@ -169,7 +169,7 @@ def test_drops_clock_offset_stop_and_garbage_are_reported_and_recovered(domain_i
     """Issue 7: dropped frames, a rig clock 3 s ahead, a rig that stops publishing for
     2 s and NaN / 1e6 rpm encoder values: the twin runs on, each condition has its
     named status, the data's return is seen, and the garbage is never followed."""
-    from mgs_twin.live.bridge import OK, STALE, WARN, run_live
+    from mgs_twin.live.bridge import STALE, WARN, run_live
     emu = _emulator(domain_id, "--drop", 0.05, "--clock-offset", 3.0, "--pause-at", 4.0, "--pause-for", 2.0,
                     "--bad-values", 0.002, "--duration", 40)
     try:

@@ -18,7 +18,7 @@ from mgs_twin.lockstep.participants import build_models
 from mgs_twin.lockstep.probe import PortProbe
 from mgs_twin.lockstep.runtime import Twin, TwinSpec, run_in_process, run_multiprocess
 from mgs_twin.scenario import load_scenario
-from mgs_twin.lockstep.schedule import Event, run_batch
+from mgs_twin.lockstep.schedule import run_batch
 
 pytestmark = pytest.mark.ros
 

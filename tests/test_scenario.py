@@ -2,7 +2,6 @@
 before any node starts; schedules evaluate as documented."""
 from __future__ import annotations
 
-import math
 
 import pytest
 

@@ -17,9 +17,8 @@ from mgs_gearbox import modes
 from mgs_gearbox.drivetrain import Drivetrain
 from mgs_gearbox.mesh_table import mesh_table
 from mgs_gearbox.geometry import GearPairParams
-from mgs_gearbox.params import (BearingParams, BrakeParams, CouplingParams, DrivetrainParams,
-                                HubParams, MeshParams, MotorRotorParams, ShaftParams,
-                                input_bearing, output_bearing)
+from mgs_gearbox.params import (DrivetrainParams,
+                                HubParams, MeshParams, MotorRotorParams, input_bearing, output_bearing)
 
 R = dataclasses.replace
 

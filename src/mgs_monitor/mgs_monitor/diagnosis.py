@@ -54,9 +54,8 @@ from __future__ import annotations
 import math
 import re
 from dataclasses import dataclass, field
-from typing import Dict, Iterable, Mapping, Optional, Sequence, Tuple
+from typing import Dict, Mapping, Optional, Tuple
 
-import numpy as np
 
 __all__ = ["Diagnosis", "SUBSYSTEMS", "subsystem_of", "role_of", "suspect_of", "diagnose", "OK", "WARN",
            "ERROR", "UNKNOWN", "LEVEL_CODES", "FAULT", "LEVEL", "fault_score", "family_limit"]

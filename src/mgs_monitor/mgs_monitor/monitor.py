@@ -95,7 +95,7 @@ import numpy as np
 from . import indicators as ind
 from ._params import param, validate_ranges
 from .baseline import Baseline, BaselineTable, CrackCalibration
-from .diagnosis import SUBSYSTEMS, UNKNOWN, Diagnosis, diagnose
+from .diagnosis import SUBSYSTEMS, Diagnosis, diagnose
 from .mcsa import current_lines, iq_lines
 from .signals import amplitude_spectrum, difference_signal, hermite_crossing, hermite_eval, \
     resample_to_angle, residual_signal, tsa

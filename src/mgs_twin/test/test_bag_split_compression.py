@@ -6,7 +6,7 @@ import struct
 
 import pytest
 
-from mgs_twin.bag import BagWriter, check_metadata, info, read_messages, read_metadata_yaml
+from mgs_twin.bag import BagWriter, check_metadata, read_messages, read_metadata_yaml
 
 HDR = b"\x00\x01\x00\x00"  # CDR little-endian encapsulation header
 

@@ -36,7 +36,7 @@ from mcap.writer import CompressionType, Writer
 
 from .errors import BagWriteError, TopicError
 from .lock import BagLock
-from .info import MGS_METADATA_NAME, ROSBAG2_METADATA_NAME, BagInfo, info
+from .info import ROSBAG2_METADATA_NAME, BagInfo, info
 from .metadata import (
     FileEntry,
     QosProfileSpec,

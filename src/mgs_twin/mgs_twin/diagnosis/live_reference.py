@@ -24,7 +24,7 @@ monitor's recent steady windows at the rig window's operating point:
 from __future__ import annotations
 
 import math
-from typing import Callable, Dict, List, Optional, Sequence, Tuple
+from typing import Callable, Dict, List, Sequence
 
 import numpy as np
 from mgs_monitor.monitor import WindowResult

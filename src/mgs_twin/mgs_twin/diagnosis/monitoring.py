@@ -39,11 +39,9 @@ feeds the exact signals.
 from __future__ import annotations
 
 import functools
-import json
 import math
 from dataclasses import dataclass
-from pathlib import Path
-from typing import Any, Dict, List, Optional
+from typing import Any, Dict, List
 
 import numpy as np
 from mgs_monitor.monitor import ConditionMonitor, MonitorParams, WindowResult

@@ -18,7 +18,7 @@ from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 from mgs_monitor.baseline import BaselineTable
-from mgs_monitor.diagnosis import ERROR, WARN, family_limit, fault_score
+from mgs_monitor.diagnosis import ERROR, WARN
 from mgs_monitor.monitor import MonitorParams
 
 from mgs_twin.diagnosis.monitoring import MONITOR_PORTS, SensorNoise

@@ -55,7 +55,7 @@ from mgs_monitor.monitor import ConditionMonitor, MonitorParams, WindowResult
 from mgs_twin.diagnosis.monitoring import SensorNoise, feed
 from ..scenario import RPM_TO_RAD_S, ScenarioError, parse_scenario
 from .reference import (ReferenceSet, ReferenceSettings, TwinContext, TwinReference, build_twin_reference,
-                        estimate_crack, steady)
+                        estimate_crack)
 
 GEAR = "gear mesh"
 NOT_CALIBRATED = "severity not calibrated: {why}"

@@ -7,7 +7,7 @@ protocol alone.
 """
 from __future__ import annotations
 
-from typing import Any, Callable, Dict, List, Mapping, Optional, Sequence
+from typing import Any, List, Mapping, Optional, Sequence
 
 from mgs_twin.scenario import Scenario
 

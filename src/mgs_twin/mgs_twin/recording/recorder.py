@@ -36,7 +36,7 @@ chosen is received but not written.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Dict, Iterable, Mapping, Optional, Sequence, Tuple
+from typing import Iterable, Mapping, Optional, Sequence
 
 from diagnostic_msgs.msg import DiagnosticArray
 from mgs_interfaces.msg import ConditionIndicators

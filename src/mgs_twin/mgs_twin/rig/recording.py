@@ -8,7 +8,6 @@ frame and both numbers, never silently re-stamped.
 """
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Dict, List, Optional, Tuple

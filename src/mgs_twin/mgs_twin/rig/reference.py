@@ -61,7 +61,7 @@ from mgs_monitor.indicators import FAULT_PREFIXES
 
 from mgs_twin.rig.config import RigConfig
 from .analysis import AnalysisParams, RigWindow, analyse, base_name
-from .recording import RecordingError, read_rig_bag
+from .recording import read_rig_bag
 
 __all__ = ["FORMAT", "RigReference", "ReferenceError", "learn_reference", "diagnose_windows", "is_fault",
            "diagnose_rig_bag"]

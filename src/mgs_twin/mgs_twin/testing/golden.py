@@ -12,7 +12,6 @@ every other field is equal.  Each bag is decoded with the schema stored in it
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Dict, List, Optional, Sequence
