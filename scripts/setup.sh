@@ -24,13 +24,23 @@ if [ ! -x "$PY" ]; then
   python3 -m venv "$VENV"
 fi
 
+# --- install: the whole wheel set pinned (issue 16 item 1) -------------------------------
+# ros2_ws/constraints.txt pins every distribution of a fresh set-up, the transitive ros-*
+# wheels and the build-only packages included (`pip freeze --all` of a fresh .venv made by
+# this script; regenerate with scripts/freeze-constraints.sh after changing a requirements
+# file). Every pip install below is constrained by it.
+CONSTRAINTS="$ROOT/ros2_ws/constraints.txt"
+pip_c=()
+[ -f "$CONSTRAINTS" ] && pip_c=(-c "$CONSTRAINTS")
+# --- end of the constraints block ------------------------------------------------------
+
 reqs=(ros2_ws/requirements.txt)
 [ $want_test = 1 ] && reqs+=(ros2_ws/requirements-test.txt)
 for r in "${reqs[@]}"; do
-  h=$(hash_of "$r")
+  h=$(hash_of "$r" ros2_ws/constraints.txt)
   if ! fresh "$(basename "$r")" "$h"; then
     log "installing $r"
-    "$PY" -m pip install -q --disable-pip-version-check -r "$r"
+    "$PY" -m pip install -q --disable-pip-version-check "${pip_c[@]}" -r "$r"
     mark "$(basename "$r")" "$h"
   fi
 done

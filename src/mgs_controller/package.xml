@@ -6,9 +6,9 @@
   <description>Field-oriented control: Clarke/Park, alpha-tuned PI current loops, PI and sliding-mode speed loops (pure) and the speed-loop node.</description>
   <maintainer email="dev@mgs-twin.invalid">MGS Twin developers</maintainer>
   <license>Apache-2.0</license>
+  <!-- what the package imports (setup.py install_requires names the same; pip pins: ros2_ws/constraints.txt) -->
   <exec_depend>python3-numpy</exec_depend>
-  <exec_depend>rclpy</exec_depend>
-  <exec_depend>mgs_interfaces</exec_depend>
+  <exec_depend>python3-numba</exec_depend>
   <test_depend>python3-pytest</test_depend>
   <export>
     <build_type>ament_python</build_type>

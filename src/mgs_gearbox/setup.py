@@ -10,7 +10,9 @@ setup(
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
         ("share/" + package_name, ["package.xml"]),
     ],
-    install_requires=["setuptools"],
+    # what the package imports (numba: the njit kernels); exact pins: ros2_ws/constraints.txt
+    install_requires=["numpy>=2.0", "scipy>=1.13", "numba>=0.60"],
+    python_requires=">=3.11",
     zip_safe=True,
     description="Spur gearbox: geometry, time-varying mesh stiffness with a root crack, lateral-torsional multibody dynamics (pure) and its node.",
     license="Apache-2.0",

@@ -6,11 +6,9 @@
   <description>Condition monitor: spectra, TSA, vibration indicators, MCSA and diagnosis (pure) and its node.</description>
   <maintainer email="dev@mgs-twin.invalid">MGS Twin developers</maintainer>
   <license>Apache-2.0</license>
+  <!-- what the package imports (setup.py install_requires names the same; pip pins: ros2_ws/constraints.txt) -->
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
-  <exec_depend>rclpy</exec_depend>
-  <exec_depend>mgs_interfaces</exec_depend>
-  <exec_depend>diagnostic_msgs</exec_depend>
   <test_depend>python3-pytest</test_depend>
   <export>
     <build_type>ament_python</build_type>

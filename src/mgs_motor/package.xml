@@ -6,9 +6,9 @@
   <description>PMSM drive: d-q electromagnetics, averaged inverter, current loop, UMP (pure) and its node.</description>
   <maintainer email="dev@mgs-twin.invalid">MGS Twin developers</maintainer>
   <license>Apache-2.0</license>
+  <!-- what the package imports (setup.py install_requires names the same; pip pins: ros2_ws/constraints.txt) -->
   <exec_depend>python3-numpy</exec_depend>
-  <exec_depend>rclpy</exec_depend>
-  <exec_depend>mgs_interfaces</exec_depend>
+  <exec_depend>python3-numba</exec_depend>
   <exec_depend>mgs_controller</exec_depend>
   <test_depend>python3-pytest</test_depend>
   <export>

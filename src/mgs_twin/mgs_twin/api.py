@@ -8,9 +8,7 @@ from __future__ import annotations
 import dataclasses
 import datetime as _dt
 import json
-import os
 import subprocess
-import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -22,8 +20,10 @@ from . import __version__
 from mgs_twin.diagnosis.monitoring import (MONITOR_PORTS, SensorNoise, default_monitor, feed_bytes, result_to_dict,
                          summarize)
 from .scenario import Scenario, parse_scenario
+from .shipped import checkout_root, default_bags_root
 
-REPO_ROOT = Path(__file__).resolve().parents[3]
+#: The checkout this code runs from, None for an installed package (mgs_twin.shipped).
+REPO_ROOT = checkout_root()
 ALL_PORTS = ("command", "drive", "drivetrain", "vibration")
 
 
@@ -65,6 +65,8 @@ def select_recorded_topics(topics: Optional[List[str]] = None, exclude: Optional
 
 def software_version() -> str:
     """The package version, with the git commit when run from a checkout."""
+    if REPO_ROOT is None:
+        return __version__
     try:
         commit = subprocess.run(["git", "-C", str(REPO_ROOT), "rev-parse", "--short=12", "HEAD"],
                                 capture_output=True, text=True, timeout=5).stdout.strip()
@@ -99,7 +101,7 @@ def default_bag_dir(scenario: Scenario) -> Path:
     """A new folder under bags/: ``<scenario>_<date>_<time>``, with ``_2``, ``_3``, ...
     when runs start within the same second (the wall clock only names the folder)."""
     stamp = _dt.datetime.now().strftime("%Y%m%d_%H%M%S")
-    base = REPO_ROOT / "bags" / f"{scenario.name}_{stamp}"
+    base = default_bags_root() / f"{scenario.name}_{stamp}"
     base.parent.mkdir(parents=True, exist_ok=True)
     path, n = base, 1
     while True:
@@ -167,7 +169,6 @@ def run_twin(scenario: Scenario, *, bag_dir: Optional[Path] = None, record: bool
 def _run_twin(scenario: Scenario, *, bag_dir, record, processes, rate, domain_id, compression, log,
               timeout_s, parameters, topics, exclude_topics, rcl_args) -> RunReport:
     from .guard import interrupt
-    from mgs_twin.lockstep.protocol import DEFAULT_WINDOW_STEPS
     from mgs_twin.diagnosis.monitor_node import MonitorNode
     from mgs_twin.lockstep.probe import PortProbe
     from mgs_twin.recording.recorder import RecorderNode

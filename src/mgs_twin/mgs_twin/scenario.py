@@ -30,9 +30,9 @@ step (a crack does not grow smoothly within a run unless a schedule says so).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple
+from typing import Any, Dict, List, Optional, Tuple
 
 import yaml
 
@@ -275,8 +275,9 @@ def parse_scenario(text: str, source: str = "<string>") -> Scenario:
 
 
 def scenario_dir() -> Path:
-    """The folder of shipped scenarios (``ros2_ws/scenarios`` of the checkout)."""
-    return Path(__file__).resolve().parents[3] / "ros2_ws" / "scenarios"
+    """The folder of shipped scenarios (``ros2_ws/scenarios``; package data, :mod:`mgs_twin.shipped`)."""
+    from mgs_twin.shipped import shipped_path
+    return shipped_path("scenarios")
 
 
 def available_scenarios() -> List[str]:

@@ -230,22 +230,40 @@ def _camel_service_names(type_name: str, schema_text: str) -> tuple[str, str]:
     return f"{pkg}/msg/{camel}", _SERVICE_PART_RE.sub(r"\1\2", schema_text)
 
 
-def _deserialize_dynamic(type_name: str, data: bytes | None, schema_text: str) -> Any:
-    from mcap_ros2._dynamic import generate_dynamic
+def schema_decoder(type_name: str, schema_text: str) -> Callable[[bytes], Any]:
+    """A CDR decoder for ``type_name`` from its ``ros2msg`` schema text, through
+    mcap-ros2-support's public API (``mcap_ros2.decoder.DecoderFactory.decoder_for``
+    with an MCAP ``Schema`` record), as an MCAP reader would build it.
 
+    Raises
+    ------
+    Exception
+        Whatever the schema parser raises for a text it cannot parse, or
+        ``McapROS2DecodeError`` when the text does not define ``type_name``.
+    """
+    from mcap.records import Schema
+    from mcap.well_known import MessageEncoding, SchemaEncoding
+    from mcap_ros2.decoder import DecoderFactory
+
+    schema = Schema(id=1, name=type_name, encoding=SchemaEncoding.ROS2, data=schema_text.encode())
+    return DecoderFactory().decoder_for(MessageEncoding.CDR, schema)
+
+
+def _deserialize_dynamic(type_name: str, data: bytes | None, schema_text: str) -> Any:
     key = (type_name, schema_text)
     decoder = _dynamic_cache.get(key)
     if decoder is None:
         # mcap-ros2-support's parser accepts only CamelCase names: a service's
         # X_Request / X_Response / X_Event become XRequest ... for it (same fields)
         type_name, schema_text = _camel_service_names(type_name, schema_text)
+        from mcap_ros2.decoder import McapROS2DecodeError
         try:
-            decoders = generate_dynamic(type_name, schema_text)
+            decoder = schema_decoder(type_name, schema_text)
+        except McapROS2DecodeError:
+            raise UnknownTypeError(type_name, "stored schema does not define the type") from None
         except Exception as exc:  # noqa: BLE001 - parser raises various errors
             raise UnknownTypeError(type_name, f"stored schema does not parse: {exc}") from None
-        if type_name not in decoders:
-            raise UnknownTypeError(type_name, "stored schema does not define the type")
-        decoder = _dynamic_cache[key] = decoders[type_name]
+        _dynamic_cache[key] = decoder
     if data is None:
         return None
     try:

@@ -20,7 +20,6 @@ the physics, the indicators or the sensor model (monitoring.SensorNoise).
 from __future__ import annotations
 
 import json
-import math
 from dataclasses import replace
 from pathlib import Path
 from typing import Dict, List, Optional, Sequence, Tuple
@@ -45,7 +44,9 @@ CAL_MIN_SIGMA = 3.0
 
 
 def shipped_dir() -> Path:
-    return Path(__file__).resolve().parents[4] / "ros2_ws" / "baselines"
+    """The folder of the shipped baselines (``ros2_ws/baselines``; package data, :mod:`mgs_twin.shipped`)."""
+    from mgs_twin.shipped import shipped_path
+    return shipped_path("baselines")
 
 
 def load_shipped(folder: Optional[Path] = None) -> Tuple[Optional[BaselineTable], List[CrackCalibration]]:
@@ -110,7 +111,7 @@ def _steady(results: List[WindowResult]) -> List[WindowResult]:
 
 def sweep(out_dir: Path, speeds_rpm: Sequence[float] = (500.0, 1000.0, 1500.0),
           loads_nm: Sequence[float] = (2.0, 5.0, 8.0), depths: Sequence[float] = (0.0, 0.25, 0.5, 0.75),
-          duration_s: float = 2.0, calibration_point: Tuple[float, float] = (1500.0, 5.0),
+          duration_s: float = 3.0, calibration_point: Tuple[float, float] = (1500.0, 5.0),
           seeds: Sequence[int] = SWEEP_SEEDS, log=print) -> Tuple[Path, Path]:
     """Run the sweep and write the two files into ``out_dir``.
 

@@ -990,13 +990,14 @@ def _run_live(config: RigConfig, *, bag_dir, record, duration_s, domain_id, wait
     from mgs_twin.diagnosis.monitoring import MONITOR_PORTS
     from mgs_twin.lockstep.runtime import TwinSpec
     from mgs_twin.scenario import ScenarioError, load_scenario
+    from mgs_twin.shipped import default_bags_root
 
     mono0 = time.monotonic()
     if not (math.isfinite(duration_s) and duration_s >= 0):
         raise LiveError(f"duration {duration_s!r} s must be >= 0 (0: until Ctrl-C)")
     if record:
         bag_dir = Path(bag_dir) if bag_dir is not None else (
-            Path(__file__).resolve().parents[4] / "bags" / f"live_{config.name}_{_dt.datetime.now():%Y%m%d_%H%M%S}")
+            default_bags_root() / f"live_{config.name}_{_dt.datetime.now():%Y%m%d_%H%M%S}")
         if bag_dir.exists() and any(bag_dir.iterdir()):
             raise FileExistsError(f"bag folder {bag_dir} exists and is not empty: choose another --bag")
     made: Dict[str, Any] = {}

@@ -120,11 +120,11 @@ class _Decoders:
         self._cache: Dict[Tuple[str, str], Any] = {}
 
     def decode(self, type_name: str, schema_text: str, data: bytes) -> Dict[str, Any]:
-        from mcap_ros2._dynamic import generate_dynamic
+        from mgs_twin.bag.reader import schema_decoder
 
         key = (type_name, schema_text)
         if key not in self._cache:
-            self._cache[key] = generate_dynamic(type_name, schema_text)[type_name]
+            self._cache[key] = schema_decoder(type_name, schema_text)
         return _flatten(self._cache[key](data))
 
 

@@ -358,7 +358,9 @@ TWIN_CHANNELS = (Channel("bearing1_y_acc", "bearing1_y_acc", "bearing 1 housing,
 
 
 def rigs_dir() -> Path:
-    return Path(__file__).resolve().parents[4] / "ros2_ws" / "rigs"
+    """The folder of the shipped rig configs (``ros2_ws/rigs``; package data, :mod:`mgs_twin.shipped`)."""
+    from mgs_twin.shipped import shipped_path
+    return shipped_path("rigs")
 
 
 def _err(source: str, where: str, msg: str) -> RigConfigError:
