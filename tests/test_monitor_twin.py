@@ -206,7 +206,7 @@ def test_monitor_node_publishes_once_per_window_and_matches_the_offline_bag(doma
             self.create_subscription(ConditionIndicators, "monitor/indicators",
                                      lambda m: got["ind"].append(m), monitor_node.MONITOR_QOS)
             self.create_subscription(DiagnosticArray, "/diagnostics", lambda m: got["diag"].append(m),
-                                     monitor_node.MONITOR_QOS)
+                                     monitor_node.DIAGNOSTICS_QOS)
 
     monkeypatch.setattr(monitor_node, "MonitorNode", ListenedMonitorNode)
     sc = load_scenario("cracked").with_overrides(duration_s=1.0)
@@ -214,18 +214,28 @@ def test_monitor_node_publishes_once_per_window_and_matches_the_offline_bag(doma
     assert rep.ok, rep.message
     n = len(rep.windows)
     assert n >= 3
-    assert len(got["ind"]) == n and len(got["diag"]) == n
-    for r, mi, md in zip(rep.windows, got["ind"], got["diag"]):
+    assert len(got["ind"]) == n
+    # /diagnostics at ~1 Hz of simulated time (the windows that close a period; monitor_node)
+    # each status: the period's most severe window (a WARN/ERROR between two reports is not lost)
+    pacer = monitor_node.DiagnosticsPacer()
+    reported = [(r, due) for r in rep.windows if (due := pacer.add(r)) is not None]
+    reported += [f for f in [pacer.flush()] if f is not None]          # at the end of the run
+    assert len(got["diag"]) == len(reported) >= 1
+    for (r, due), md in zip(reported, got["diag"]):
+        assert md.header.stamp.sec * 10**9 + md.header.stamp.nanosec == r.t_end_ns
+        assert sorted(s.name for s in md.status) == sorted(f"monitor: {k}" for k in r.diagnosis.levels)
+        for st in md.status:
+            lvl = due[st.name.split(": ", 1)[1]].diagnosis.levels[st.name.split(": ", 1)[1]]
+            assert st.level == monitor_node.DIAGNOSTIC_LEVELS[lvl]
+    for r, mi in zip(rep.windows, got["ind"]):
         t_end = mi.header.stamp.sec * 10**9 + mi.header.stamp.nanosec
         assert t_end == r.t_end_ns
-        assert md.header.stamp == mi.header.stamp
         assert dict(zip(mi.names, mi.values)) == pytest.approx(r.indicators, rel=0, abs=0, nan_ok=True)
-        assert sorted(s.name for s in md.status) == sorted(f"mgs/{k}" for k in r.diagnosis.levels)
     # the ramp windows are transients (STALE), the last, steady one is a gear-mesh ERROR
     assert rep.windows[0].diagnosis.levels["gear mesh"] == "UNKNOWN"
     assert rep.windows[-1].diagnosis.levels["gear mesh"] == "ERROR"
     last = {s.name: s for s in got["diag"][-1].status}
-    assert last["mgs/gear mesh"].level == bytes([2])
+    assert last["monitor: gear mesh"].level == monitor_node.DiagnosticStatus.ERROR
 
     report = diagnose_bag(tmp_path / "bag", out_dir=tmp_path / "report", figures=False, log=lambda s: None)
     offline = report["windows"]

@@ -33,6 +33,13 @@ from mgs_twin.wire.conversions import PORTS
 from mgs_twin.lockstep.domain import private_domain
 from mgs_twin.scenario import load_scenario, parse_scenario
 
+
+def diagnostic_reports(windows) -> int:
+    """How many /diagnostics arrays the monitor publishes for these windows (~1 Hz)."""
+    from mgs_twin.diagnosis.monitor_node import DiagnosticsPacer
+    pacer = DiagnosticsPacer()
+    return sum(pacer.add(r) is not None for r in windows) + (pacer.flush() is not None)
+
 pytestmark = pytest.mark.ros
 
 STEP_TOPICS = {f"/mgs/{PORTS[p].topic}": p for p in ("command", "drive", "drivetrain", "vibration")}
@@ -72,7 +79,7 @@ def test_rosbags_reads_every_message_and_counts_equal_published(live):
     # the non-lock-step topics: the monitor published one indicator + one diagnostics per window
     assert len(rep.windows) >= 1
     assert counts["/mgs/monitor/indicators"] == len(rep.windows)
-    assert counts["/diagnostics"] == len(rep.windows)
+    assert counts["/diagnostics"] == diagnostic_reports(rep.windows)     # ~1 Hz (monitor_node)
     assert counts["/clock"] >= 1
     assert stamps["/clock"] == sorted(stamps["/clock"]) and stamps["/clock"][-1] == scenario.duration_ns
 
@@ -332,7 +339,8 @@ def test_exclude_vibration_records_the_rest_completely(tmp_path, capfd):
         if topic != "/mgs/gearbox/vibration":
             assert counts[topic] == n, topic
     assert len(rep.windows) >= 1                                   # the monitor kept working
-    assert counts["/mgs/monitor/indicators"] == counts["/diagnostics"] == len(rep.windows)
+    assert counts["/mgs/monitor/indicators"] == len(rep.windows)
+    assert counts["/diagnostics"] == diagnostic_reports(rep.windows)
     assert set(yaml.safe_load(bi.mgs_twin["recorded_topics"])) == set(counts)   # the choice, stored
     assert cli.main(["bag", "info", str(bag_dir)]) == 0
     assert "/mgs/gearbox/vibration" not in capfd.readouterr().out

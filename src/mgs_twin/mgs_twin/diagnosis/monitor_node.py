@@ -6,15 +6,33 @@ offline analysis of a bag does (:mod:`mgs_twin.diagnosis.monitoring`) and publis
 once per analysis window, ``monitor/indicators``
 (mgs_interfaces/ConditionIndicators) and ``/diagnostics``
 (diagnostic_msgs/DiagnosticArray), stamped with the window's end in
-simulated time.  Both publishers are reliable and transient-local with a
+simulated time.  ``monitor/indicators`` is reliable and transient-local with a
 depth of 1000 windows (``MONITOR_QOS``): a dashboard or test that joins
 late (DDS discovery can take longer than a short run) still receives every
 window's result; volatile subscribers are compatible.
+
+``/diagnostics`` follows what ``diagnostic_updater`` publishes and the
+``diagnostic_aggregator`` expects (:func:`diagnostics_msg`, ``DIAGNOSTICS_QOS``):
+
+* about 1 Hz of the node's (simulated) time (``DIAGNOSTIC_PERIOD_S``, the
+  updater's default ``period``): the first window ending at or after each whole
+  period, and at the end of the run what was not reported yet (the updater's
+  ``force_update``); each status carries the most severe window of the period
+  (the latest of equals), so a WARN or ERROR between two reports is never lost;
+  every window is on ``monitor/indicators``;
+* reliable and volatile (the updater's QoS), depth 100;
+* status names ``<node name>: <task>`` (``monitor: gear mesh``), ``hardware_id``
+  set (``mgs_twin``), levels the ``DiagnosticStatus`` constants (``OK``, ``WARN``,
+  ``ERROR`` bytes);
+* a subsystem the monitor did not evaluate (start-up transient, no baseline,
+  outside the baseline's grid, no data) is WARN ("not evaluated: <why>", value
+  ``evaluated: false``), never STALE: STALE is the aggregator's word for a
+  status that stopped arriving.
 """
 from __future__ import annotations
 
 import math
-from typing import List, Optional
+from typing import Dict, List, Optional, Tuple
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from mgs_interfaces.msg import ConditionIndicators
@@ -32,6 +50,19 @@ MONITOR_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000, reliabilit
 
 #: diagnostic_msgs/DiagnosticStatus levels (OK 0, WARN 1, ERROR 2, STALE 3) by the monitor's names.
 LEVEL_NUMBERS = {"OK": 0, "WARN": 1, "ERROR": 2, "UNKNOWN": 3}
+
+#: QoS of /diagnostics: diagnostic_updater's (reliable, volatile), module docstring.
+DIAGNOSTICS_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100, reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.VOLATILE)
+#: Period of /diagnostics [s] of the node's clock (diagnostic_updater's default ``period``).
+DIAGNOSTIC_PERIOD_S = 1.0
+#: hardware_id of the monitor's statuses.
+HARDWARE_ID = "mgs_twin"
+#: The monitor's verdicts as DiagnosticStatus levels ("not evaluated" is WARN, not STALE).
+DIAGNOSTIC_LEVELS = {"OK": DiagnosticStatus.OK, "WARN": DiagnosticStatus.WARN, "ERROR": DiagnosticStatus.ERROR,
+                     "UNKNOWN": DiagnosticStatus.WARN}
+#: Severity order of the verdicts within a period (the most severe is reported).
+_SEVERITY = {"OK": 0, "UNKNOWN": 1, "WARN": 2, "ERROR": 3}
 
 
 def indicators_msg(r: WindowResult) -> ConditionIndicators:
@@ -52,20 +83,83 @@ def indicators_msg(r: WindowResult) -> ConditionIndicators:
     return m
 
 
-def diagnostics_msg(r: WindowResult, hardware_id: str = "mgs_twin") -> DiagnosticArray:
+def diagnostics_msg(r: WindowResult, hardware_id: str = HARDWARE_ID, node_name: str = "monitor",
+                    per_subsystem: Optional[Dict[str, WindowResult]] = None) -> DiagnosticArray:
+    """``/diagnostics`` for the window ``r`` (header stamp: its end), one status per subsystem.
+
+    Parameters
+    ----------
+    r : WindowResult
+        The latest window (the array's stamp).
+    hardware_id : str
+        ``DiagnosticStatus.hardware_id`` of every status.
+    node_name : str
+        The publishing node's name: status names are ``"<node_name>: <subsystem>"``
+        (diagnostic_updater's naming, which the aggregator's analyzers match).
+    per_subsystem : dict, optional
+        Subsystem -> the window whose verdict to report (the period's most severe);
+        default ``r`` for every subsystem.
+    """
     arr = DiagnosticArray()
     arr.header.stamp = time_msg(r.t_end_ns)
     for sub in sorted(r.diagnosis.levels):
-        lvl = r.diagnosis.levels[sub]
-        st = DiagnosticStatus(level=bytes([LEVEL_NUMBERS.get(lvl, 3)]), name=f"mgs/{sub}",
-                              message=f"{lvl}: {r.diagnosis.reasons.get(sub, '')}",
+        w = (per_subsystem or {}).get(sub, r)
+        lvl = w.diagnosis.levels.get(sub, "UNKNOWN")
+        why = w.diagnosis.reasons.get(sub, "")
+        evaluated = lvl != "UNKNOWN"
+        st = DiagnosticStatus(level=DIAGNOSTIC_LEVELS.get(lvl, DiagnosticStatus.WARN), name=f"{node_name}: {sub}",
+                              message=f"{lvl}: {why}" if evaluated else f"not evaluated: {why}",
                               hardware_id=hardware_id)
-        st.values = [KeyValue(key="window_start_s", value=f"{r.t_start_ns * 1e-9:.6f}"),
-                     KeyValue(key="window_end_s", value=f"{r.t_end_ns * 1e-9:.6f}")]
-        if r.diagnosis.crack_estimate is not None:
-            st.values.append(KeyValue(key="crack_estimate", value=f"{r.diagnosis.crack_estimate:.3f}"))
+        st.values = [KeyValue(key="evaluated", value="true" if evaluated else "false"),
+                     KeyValue(key="window_start_s", value=f"{w.t_start_ns * 1e-9:.6f}"),
+                     KeyValue(key="window_end_s", value=f"{w.t_end_ns * 1e-9:.6f}")]
+        if w.diagnosis.crack_estimate is not None:
+            st.values.append(KeyValue(key="crack_estimate", value=f"{w.diagnosis.crack_estimate:.3f}"))
         arr.status.append(st)
     return arr
+
+
+class DiagnosticsPacer:
+    """Which windows' results go to ``/diagnostics`` at about 1 Hz (module docstring).
+
+    Pure (no ROS): :meth:`add` takes each window in order and answers the
+    per-subsystem windows to report, or None when the period is not over.
+
+    Parameters
+    ----------
+    period_s : float
+        Report period [s] of the windows' (simulated) time.
+    """
+
+    def __init__(self, period_s: float = DIAGNOSTIC_PERIOD_S):
+        if not (period_s > 0 and math.isfinite(period_s)):
+            raise ValueError(f"diagnostic period {period_s!r} s must be > 0")
+        self.period_ns = int(round(period_s * 1e9))
+        self._next_ns: Optional[int] = None       # None: the first window is reported at once
+        self._worst: Dict[str, WindowResult] = {}
+        self._latest: Optional[WindowResult] = None     # the latest window not reported
+
+    def add(self, r: WindowResult) -> Optional[Dict[str, WindowResult]]:
+        self._latest = r
+        for sub, lvl in r.diagnosis.levels.items():
+            held = self._worst.get(sub)
+            if held is None or _SEVERITY.get(lvl, 1) >= _SEVERITY.get(held.diagnosis.levels.get(sub, "UNKNOWN"), 1):
+                self._worst[sub] = r
+        if self._next_ns is not None and r.t_end_ns < self._next_ns:
+            return None
+        self._next_ns = (r.t_end_ns // self.period_ns + 1) * self.period_ns
+        self._latest = None
+        out, self._worst = self._worst, {}
+        return out
+
+    def flush(self) -> Optional[Tuple[WindowResult, Dict[str, WindowResult]]]:
+        """At the end of a run: the latest window and the per-subsystem windows not
+        reported yet (as diagnostic_updater's ``force_update``), or None."""
+        if self._latest is None:
+            return None
+        out = (self._latest, self._worst)
+        self._latest, self._worst = None, {}
+        return out
 
 
 class MonitorNode(ListenerNode):
@@ -80,11 +174,24 @@ class MonitorNode(ListenerNode):
         self.noise = noise
         self.results: List[WindowResult] = []
         self._ind_pub = self.create_publisher(ConditionIndicators, "monitor/indicators", MONITOR_QOS)
-        self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", MONITOR_QOS)
+        self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", DIAGNOSTICS_QOS)
+        self._diag_pacer = DiagnosticsPacer(DIAGNOSTIC_PERIOD_S)
 
     def on_value(self, port: str, stamp_ns: int, value) -> None:
         feed(self.monitor, port, stamp_ns, value, self.noise)
         for r in self.monitor.poll():
             self.results.append(r)
             self._ind_pub.publish(indicators_msg(r))
-            self._diag_pub.publish(diagnostics_msg(r))
+            self._publish_diagnostics(r)
+
+    def _publish_diagnostics(self, r: WindowResult) -> None:
+        """``/diagnostics`` at about 1 Hz (module docstring; :class:`DiagnosticsPacer`)."""
+        due = self._diag_pacer.add(r)
+        if due is not None:
+            self._diag_pub.publish(diagnostics_msg(r, HARDWARE_ID, self.get_name(), due))
+
+    def on_stop(self) -> None:
+        """The run ended: what the last period has not reported yet goes out now."""
+        pending = self._diag_pacer.flush()
+        if pending is not None:
+            self._diag_pub.publish(diagnostics_msg(pending[0], HARDWARE_ID, self.get_name(), pending[1]))
