@@ -1,15 +1,23 @@
 # MGS Twin: the two commands a newcomer needs.
 #   make run    set up (if needed), run the default scenario, record a bag, print a diagnosis
-#   make test   set up (if needed, with test dependencies), run the whole test suite
-.PHONY: run test setup setup-test bench clean
+#   make test   set up (if needed, with test dependencies), lint (ruff), run the whole test suite
+#   make test-fast  the same without the tests marked slow (pytest -m "not slow")
+#   make lint   ruff check (ruff.toml) alone
+.PHONY: run test test-fast lint setup setup-test bench clean
 VENV := .venv
 ARGS ?=
 
 run: setup
 	$(VENV)/bin/mgs run $(ARGS)
 
-test: setup-test
+test: setup-test lint
 	ROS_LOG_DIR=$(CURDIR)/build/ros_log $(VENV)/bin/python -m pytest $(ARGS)
+
+test-fast: setup-test lint
+	ROS_LOG_DIR=$(CURDIR)/build/ros_log $(VENV)/bin/python -m pytest -m "not slow" $(ARGS)
+
+lint: setup-test
+	$(VENV)/bin/ruff check .
 
 setup:
 	@scripts/setup.sh

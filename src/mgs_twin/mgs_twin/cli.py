@@ -36,6 +36,9 @@ from typing import List, Optional
 
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_SIGINT, EXIT_SIGTERM = 0, 1, 2, 130, 143
+#: ``mgs sweep --duration``: simulated seconds per run that made the shipped baselines
+#: (``ros2_ws/baselines/crack_calibration.json`` records it; a test checks they agree).
+SWEEP_DURATION_S = 3.0
 #: ``mgs run --rate``: pacing factors accepted (a finite factor; 0.01x makes 1 s last 100 s).
 RATE_RANGE = (0.01, 100.0)
 
@@ -49,21 +52,76 @@ def _domain(text: str) -> int:
         raise argparse.ArgumentTypeError(str(exc).replace("--domain must be", "must be")) from None
 
 
+#: The exit codes, as ``mgs --help`` lists them (README.md, "Exit codes and faults").
+EXIT_CODES_HELP = """exit codes:
+  0        success
+  1        the run or the command failed, named (a participant gone or stalled, a rig
+           lost, a re-run that disagrees, an unexpected error: one line naming it)
+  2        bad input or a run refused before it started, named: the file, field or
+           option, or the ROS domain's holder
+  3        (a participant process of --processes only) its coordinator is gone
+  130/143  interrupted by SIGINT (Ctrl-C) / SIGTERM: the run stops, its bag is closed
+           and kept
+MGS_DEBUG=1 shows where an unexpected error came from."""
+
+
+class _HelpFormatter(argparse.RawDescriptionHelpFormatter):
+    """Every option's help ends with its default, unless the help already says it:
+    ``(default: X)``; ``off`` for a flag; options whose default is None say in their
+    own words what applies (``tests/test_cli_manners.py`` checks every verb)."""
+
+    def _get_help_string(self, action: argparse.Action) -> str:
+        text = action.help or ""
+        if "default" in text or action.default is argparse.SUPPRESS or not action.option_strings:
+            return text
+        if isinstance(action, (argparse._StoreTrueAction, argparse._StoreFalseAction)):
+            return f"{text} (default: {'off' if isinstance(action, argparse._StoreTrueAction) else 'on'})".lstrip()
+        if action.default is None:
+            return text
+        return f"{text} (default: %(default)s)".lstrip()
+
+
+class _Parser(argparse.ArgumentParser):
+    """An ArgumentParser whose every sub-command parser uses :class:`_HelpFormatter`."""
+
+    def __init__(self, *args, **kwargs):
+        kwargs.setdefault("formatter_class", _HelpFormatter)
+        super().__init__(*args, **kwargs)
+
+
+def _version() -> str:
+    from .api import software_version
+    return f"mgs (mgs_twin) {software_version()}"
+
+
+class _VersionAction(argparse.Action):
+    """``--version``: print it and exit 0 (computed only when asked: git runs in a checkout)."""
+
+    def __init__(self, option_strings, dest=argparse.SUPPRESS, default=argparse.SUPPRESS, help=None):
+        super().__init__(option_strings, dest=dest, default=default, nargs=0, help=help)
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        print(_version())
+        parser.exit(0)
+
+
 def _parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(prog="mgs", description="MGS Twin: electromechanical digital twin "
-                                 "of a PMSM-driven spur gearbox (ROS 2 Jazzy)")
-    sub = ap.add_subparsers(dest="verb", required=True)
+    ap = _Parser(prog="mgs", description="MGS Twin: electromechanical digital twin "
+                 "of a PMSM-driven spur gearbox (ROS 2 Jazzy)", epilog=EXIT_CODES_HELP)
+    ap.add_argument("--version", action=_VersionAction,
+                    help="print the version (with the git commit in a checkout) and exit")
+    sub = ap.add_subparsers(dest="verb", required=True, parser_class=_Parser)
 
     r = sub.add_parser("run", help="run a scenario over ROS 2, record a bag, print a diagnosis")
     r.add_argument("scenario", nargs="?", default="default", help="shipped scenario name or YAML file")
-    r.add_argument("--speed", type=float, metavar="RPM", help="motor speed reference [rpm]")
-    r.add_argument("--load", type=float, metavar="NM", help="brake torque [N*m]")
-    r.add_argument("--crack", type=float, metavar="RATIO", help="pinion crack depth ratio (0 = healthy)")
-    r.add_argument("--duration", type=float, metavar="S", help="simulated seconds")
+    r.add_argument("--speed", type=float, metavar="RPM", help="motor speed reference [rpm] (default: the scenario's)")
+    r.add_argument("--load", type=float, metavar="NM", help="brake torque [N*m] (default: the scenario's)")
+    r.add_argument("--crack", type=float, metavar="RATIO", help="pinion crack depth ratio, 0 = healthy (default: the scenario's)")
+    r.add_argument("--duration", type=float, metavar="S", help="simulated seconds (default: the scenario's)")
     r.add_argument("--step", type=float, metavar="US", help="exchange step [us] (default 1000)")
-    r.add_argument("--seed", type=int, metavar="N", help="measurement-noise seed")
+    r.add_argument("--seed", type=int, metavar="N", help="measurement-noise seed (default: the scenario's)")
     r.add_argument("--controller", choices=("pi", "smc", "torque"),
-                   help="speed loop (torque: the drive follows the scenario's torque_nm)")
+                   help="speed loop; torque: the drive follows the scenario's torque_nm (default: the scenario's)")
     r.add_argument("--params", type=Path, metavar="FILE",
                    help="parameter set: ROS parameter YAML overriding the models' defaults")
     r.add_argument("--bag", type=Path, metavar="DIR", help="bag folder (default: a new folder in bags/)")
@@ -71,8 +129,9 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--topics", nargs="+", metavar="T",
                    help="record only these topics (ros2 bag record --topics; default: all the twin publishes)")
     r.add_argument("--exclude-topics", "--exclude", nargs="+", metavar="T", dest="exclude",
-                   help="record all but these topics (ros2 bag record --exclude-topics)")
-    r.add_argument("--compression", choices=("none", "zstd", "lz4"), default="none")
+                   help="record all but these topics (ros2 bag record --exclude-topics; default: none excluded)")
+    r.add_argument("--compression", choices=("none", "zstd", "lz4"), default="none",
+                   help="chunk compression of the bag's MCAP file")
     r.add_argument("--processes", action="store_true", help="one process per node")
     r.add_argument("--rate", type=float, metavar="X", help="pace to the wall clock times X (default: as fast as possible)")
     r.add_argument("--domain", type=_domain, metavar="N", help="ROS domain id 0-232 (default: ROS_DOMAIN_ID)")
@@ -90,7 +149,7 @@ def _parser() -> argparse.ArgumentParser:
     d = sub.add_parser("diagnose", help="run the monitor over a bag offline and write a report")
     d.add_argument("bag", type=Path)
     d.add_argument("--out", type=Path, help="report folder (default: the bag folder)")
-    d.add_argument("--no-figures", action="store_true")
+    d.add_argument("--no-figures", action="store_true", help="write report.json only, no report.png")
     from .rig.cli import add_baseline_parser, add_diagnose_options, add_import_parser
     add_diagnose_options(d)
 
@@ -113,14 +172,14 @@ def _parser() -> argparse.ArgumentParser:
                     help="publish /clock from a wall timer at HZ (default 40 Hz)")
     rp.add_argument("--clock-topics-all", action="store_true",
                     help="publish /clock before every message, stamped with its log time")
-    rp.add_argument("--topics", nargs="+", metavar="T", help="only these topics")
+    rp.add_argument("--topics", nargs="+", metavar="T", help="only these topics (default: all)")
     rp.add_argument("-m", "--remap", nargs="+", metavar="OLD:=NEW",
-                    help="publish topic OLD under the name NEW")
+                    help="publish topic OLD under the name NEW (default: none)")
     rp.add_argument("-l", "--loop", action="store_true", help="play again from the start at the end")
     rp.add_argument("--start-offset", type=float, default=0.0, metavar="S", help="skip the first S s")
-    rp.add_argument("--playback-duration", type=float, metavar="S", help="play S s of bag time")
+    rp.add_argument("--playback-duration", type=float, metavar="S", help="play S s of bag time (default: to the end)")
     rp.add_argument("--playback-until-sec", "--playback-until", type=float, metavar="S",
-                    dest="playback_until", help="stop at bag time S [s]")
+                    dest="playback_until", help="stop at bag time S [s] (default: the end)")
     rp.add_argument("--start-paused", action="store_true",
                     help="start paused (services ~/resume, ~/play_next of /mgs_player)")
     rp.add_argument("--wait-for-subscribers", type=float, default=0.0, metavar="S",
@@ -134,8 +193,11 @@ def _parser() -> argparse.ArgumentParser:
     rr.add_argument("bag", type=Path)
 
     s = sub.add_parser("sweep", help="run the healthy and crack sweeps; write the baseline tables")
-    s.add_argument("--out", type=Path, help="folder (default: ros2_ws/baselines)")
-    s.add_argument("--duration", type=float, default=2.0, help="simulated seconds per run")
+    s.add_argument("-o", "--out", type=Path, help="folder (default: the shipped baselines, ros2_ws/baselines, "
+                   "which are kept unless --force)")
+    s.add_argument("--duration", type=float, default=SWEEP_DURATION_S, metavar="S",
+                   help="simulated seconds per run (the default made the shipped files)")
+    s.add_argument("--force", action="store_true", help="overwrite the shipped baselines (no -o given)")
 
     sub.add_parser("scenarios", help="list the shipped scenarios")
     from mgs_twin.live.command import add_live_parsers
@@ -147,7 +209,7 @@ def _run(a) -> int:
     from .api import run_twin
     from .bag import BagError
     from mgs_twin.diagnosis.monitoring import summarize
-    from .config import ParameterError, check_parameter_file
+    from .config import ParameterError
     from .scenario import ScenarioError, load_scenario
     try:
         scenario = load_scenario(a.scenario).with_overrides(
@@ -372,7 +434,13 @@ def _dispatch(a) -> int:
             print(format_rerun(rep))
             return 0 if rep.agrees else 1
         if a.verb == "sweep":
-            from mgs_twin.diagnosis.baselines import shipped_dir, sweep
+            from mgs_twin.diagnosis.baselines import BASELINE_FILE, CALIBRATION_FILE, shipped_dir, sweep
+            if a.out is None and not a.force:
+                there = [f for f in (BASELINE_FILE, CALIBRATION_FILE) if (shipped_dir() / f).exists()]
+                if there:
+                    print(f"mgs sweep: would overwrite the shipped {', '.join(there)} in {shipped_dir()}: "
+                          f"pass --force to regenerate them, or -o DIR to write elsewhere", file=sys.stderr)
+                    return EXIT_BAD_INPUT
             sweep(a.out or shipped_dir(), duration_s=a.duration)
             return 0
     except (BagError, ValueError, FileNotFoundError) as exc:

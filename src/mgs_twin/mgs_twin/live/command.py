@@ -61,7 +61,7 @@ def add_live_parsers(sub) -> None:
     em.add_argument("--load-step", type=_step, action="append", default=[], metavar="AT:NM",
                     help="change the brake torque AT wall seconds after the start (repeatable)")
     em.add_argument("--warmup", type=float, default=1.0, metavar="S", help="physics warm-up before publishing [s]")
-    em.add_argument("--seed", type=int, default=1, metavar="N")
+    em.add_argument("--seed", type=int, default=1, metavar="N", help="noise and drop seed")
     em.add_argument("--domain", type=_domain, metavar="N", help="ROS domain id 0-232 (default: ROS_DOMAIN_ID)")
 
 

@@ -20,8 +20,8 @@ def add_import_parser(bag_sub) -> None:
     bi.add_argument("files", nargs="+", type=Path, metavar="FILE")
     bi.add_argument("--rig", required=True, metavar="CONFIG", help="rig description (YAML or shipped name)")
     bi.add_argument("-o", "--out", required=True, type=Path, metavar="BAG", help="new bag folder")
-    bi.add_argument("--sample-rate", type=float, metavar="HZ", help="sample rate [Hz] (else the file's or the config's)")
-    bi.add_argument("--load", type=float, metavar="L", help="nominal load, in the config's recording.load_unit")
+    bi.add_argument("--sample-rate", type=float, metavar="HZ", help="sample rate [Hz] (default: the file's, else the config's)")
+    bi.add_argument("--load", type=float, metavar="L", help="nominal load, in the config's recording.load_unit (default: none)")
 
 
 def add_baseline_parser(sub) -> None:
@@ -33,19 +33,20 @@ def add_baseline_parser(sub) -> None:
     bl.add_argument("-o", "--out", required=True, type=Path, metavar="FILE")
     bl.add_argument("--channel", metavar="NAME", help="vibration channel, several joined by ',', or 'all' "
                     "(default: all, one verdict over every channel)")
-    bl.add_argument("--from", dest="t_from", type=float, metavar="S", help="use windows from S s on")
-    bl.add_argument("--to", dest="t_to", type=float, metavar="S", help="use windows up to S s")
+    bl.add_argument("--from", dest="t_from", type=float, metavar="S", help="use windows from S s on (default: the start)")
+    bl.add_argument("--to", dest="t_to", type=float, metavar="S", help="use windows up to S s (default: the end)")
 
 
 def add_diagnose_options(d) -> None:
-    d.add_argument("--rig", metavar="CONFIG", help="a rig bag: the rig's description")
+    d.add_argument("--rig", metavar="CONFIG", help="a rig bag: the rig's description (default: the one the bag stores)")
     d.add_argument("--baseline", type=Path, metavar="FILE",
                    help="a rig bag: its learned healthy reference (mgs baseline learn); a twin bag: a reference "
-                        "table instead of the twin's healthy prediction at each measured operating point")
+                        "table instead of the twin's healthy prediction at each measured operating point "
+                        "(default: that prediction)")
     d.add_argument("--channel", metavar="NAME", help="a rig bag: the vibration channel(s) (default: the "
                    "reference's)")
-    d.add_argument("--from", dest="t_from", type=float, metavar="S", help="from S s after the first sample")
-    d.add_argument("--to", dest="t_to", type=float, metavar="S", help="up to S s after the first sample")
+    d.add_argument("--from", dest="t_from", type=float, metavar="S", help="from S s after the first sample (default: the start)")
+    d.add_argument("--to", dest="t_to", type=float, metavar="S", help="up to S s after the first sample (default: the end)")
 
 
 def _errors():
