@@ -49,7 +49,7 @@ def test_every_option_help_shows_its_default():
                 continue
             n += 1
             text = formatter._expand_help(action) if action.help else ""
-            if "default" not in text:
+            if not re.search(r"\bdefault\b", text):
                 missing.append(f"{' '.join(path)} {'/'.join(action.option_strings)}: {text!r}")
     assert n > 60                              # every verb was walked
     assert not missing, "options whose help does not show the default:\n" + "\n".join(missing)

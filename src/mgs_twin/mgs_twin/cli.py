@@ -123,7 +123,7 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--controller", choices=("pi", "smc", "torque"),
                    help="speed loop; torque: the drive follows the scenario's torque_nm (default: the scenario's)")
     r.add_argument("--params", type=Path, metavar="FILE",
-                   help="parameter set: ROS parameter YAML overriding the models' defaults")
+                   help="parameter set: ROS parameter YAML overriding the models' own values (default: none)")
     r.add_argument("--bag", type=Path, metavar="DIR", help="bag folder (default: a new folder in bags/)")
     r.add_argument("--no-bag", action="store_true", help="do not record")
     r.add_argument("--topics", nargs="+", metavar="T",
