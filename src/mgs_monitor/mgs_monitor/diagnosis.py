@@ -19,8 +19,10 @@ one indicator at z_1 (m = 19 current indicators: 3 σ → 3.80 σ, 6 σ → 6.46
 Measured: without it a healthy 2 s run of the default scenario raised a
 motor-current WARN in one window out of seven (the largest of 19 scores
 near 3 σ).  "UNKNOWN" is reported when a subsystem could not be
-evaluated (no baseline, learning, or bad/missing data in the window); the
-node maps it to diagnostic_msgs STALE.
+evaluated (no baseline, learning, or bad/missing data in the window); on
+``/diagnostics`` the monitor node reports it as WARN "not evaluated: ..."
+(``evaluated: false``), never STALE, which the diagnostic aggregator keeps for
+a status that stopped arriving (mgs_twin.diagnosis.monitor_node).
 
 Fault evidence, not level drift (:func:`role_of`)
 -------------------------------------------------
@@ -61,7 +63,8 @@ __all__ = ["Diagnosis", "SUBSYSTEMS", "subsystem_of", "role_of", "suspect_of", "
            "ERROR", "UNKNOWN", "LEVEL_CODES", "FAULT", "LEVEL", "fault_score", "family_limit"]
 
 OK, WARN, ERROR, UNKNOWN = "OK", "WARN", "ERROR", "UNKNOWN"
-#: diagnostic_msgs/DiagnosticStatus level bytes (OK=0, WARN=1, ERROR=2, STALE=3)
+#: Level codes of ``mgs_interfaces/ConditionIndicators.levels`` (OK=0, WARN=1, ERROR=2 as
+#: diagnostic_msgs; 3 = UNKNOWN, not evaluated). /diagnostics itself never says STALE for it.
 LEVEL_CODES = {OK: 0, WARN: 1, ERROR: 2, UNKNOWN: 3}
 SUBSYSTEMS = ("gear mesh", "shafts", "motor current")
 _SHAFT_INDICATORS = ("vib.fr_energy", "vib.fr2_energy", "gear.fr_energy", "gear.fr2_energy")
