@@ -48,6 +48,9 @@ def _run(cmd, *, cwd, env, timeout, what):
 
 @pytest.mark.slow
 @pytest.mark.ros
+# above pytest.ini's 600 s: the subprocess timeouts below fail this test with what hung, before
+# pytest-timeout's thread method would end the whole run (a cold pip cache downloads ~400 MB)
+@pytest.mark.timeout(1800)
 def test_non_editable_install_runs_and_diagnoses_from_another_directory(tmp_path, domain_id):
     if not (INTERFACES_BUILD / "cmake_install.cmake").is_file():
         pytest.fail(f"mgs_interfaces is not built ({INTERFACES_BUILD}): run make setup-test")
@@ -59,7 +62,7 @@ def test_non_editable_install_runs_and_diagnoses_from_another_directory(tmp_path
     wheels = tmp_path / "wheels"
     for p in PACKAGES:
         _run([sys.executable, "-m", "pip", "wheel", "-q", "--no-deps", "--no-build-isolation", "-w", wheels,
-              src / "src" / p], cwd=tmp_path, env=dict(os.environ), timeout=300, what=f"building the {p} wheel")
+              src / "src" / p], cwd=tmp_path, env=dict(os.environ), timeout=120, what=f"building the {p} wheel")
     built = sorted(w.name for w in wheels.glob("*.whl"))
     assert [w.split("-")[0] for w in built] == sorted(PACKAGES), built
 
@@ -70,7 +73,7 @@ def test_non_editable_install_runs_and_diagnoses_from_another_directory(tmp_path
     env = _clean_env(venv, tmp_path)
     py = venv / "bin" / "python"
     _run([py, "-m", "pip", "install", "-q", "-c", ROOT / "ros2_ws" / "constraints.txt", *sorted(wheels.glob("*.whl"))],
-         cwd=tmp_path, env=env, timeout=900, what="pip install of the wheels")
+         cwd=tmp_path, env=env, timeout=600, what="pip install of the wheels")
     # 3. the built mgs_interfaces, installed into the venv's prefix as scripts/setup.sh installs it
     _run(["cmake", "--install", INTERFACES_BUILD, "--prefix", venv], cwd=tmp_path, env=env, timeout=120,
          what="installing mgs_interfaces")
@@ -93,13 +96,13 @@ def test_non_editable_install_runs_and_diagnoses_from_another_directory(tmp_path
     mgs = venv / "bin" / "mgs"
     version = _run([mgs, "--version"], cwd=work, env=env, timeout=120, what="mgs --version").stdout.strip()
     assert version == "mgs (mgs_twin) 0.1.0"            # no git commit: not a checkout
-    run = _run([mgs, "run", "--duration", "0.5", "--domain", domain_id], cwd=work, env=env, timeout=600,
+    run = _run([mgs, "run", "--duration", "0.5", "--domain", domain_id], cwd=work, env=env, timeout=300,
                what="mgs run --duration 0.5")
     assert "run completed: 0.500 s simulated" in run.stdout, run.stdout
     bags = sorted((work / "bags").iterdir())
     assert len(bags) == 1 and bags[0].name.startswith("default_"), bags
     assert (bags[0] / "metadata.yaml").is_file() and list(bags[0].glob("*.mcap"))
-    diag = _run([mgs, "diagnose", bags[0]], cwd=work, env=env, timeout=600, what="mgs diagnose")
+    diag = _run([mgs, "diagnose", bags[0]], cwd=work, env=env, timeout=300, what="mgs diagnose")
     report = json.loads((bags[0] / "report.json").read_text())
     assert report["windows"], diag.stdout
     assert all(set(w["levels"]) == {"gear mesh", "shafts", "motor current"} for w in report["windows"])
