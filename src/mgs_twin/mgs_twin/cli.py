@@ -15,6 +15,8 @@
                [--wait-for-all-acked S] [--domain N]
     mgs rerun BAG
     mgs sweep [--out DIR] [--duration S]
+    mgs paper [--out DIR] [--quick] [--duration S]      (mgs_twin/paper: the paper's study)
+    mgs detectability [--out DIR] [--quick] [--table FILE]
     mgs scenarios
     mgs up FILE.yaml [--until S] [--bag DIR | --no-bag] [--domain N]
 
@@ -140,6 +142,8 @@ def _parser() -> argparse.ArgumentParser:
     sub.add_parser("scenarios", help="list the shipped scenarios")
     from mgs_twin.live.command import add_live_parsers
     add_live_parsers(sub)
+    from mgs_twin.paper.command import add_paper_parsers
+    add_paper_parsers(sub)
     return ap
 
 
@@ -323,6 +327,9 @@ def _dispatch(a) -> int:
     if a.verb in ("live", "rig-emulator"):
         from mgs_twin.live.command import main_live
         return main_live(a)
+    if a.verb in ("paper", "detectability"):
+        from mgs_twin.paper.command import main_paper
+        return main_paper(a)
     if a.verb == "scenarios":
         from .scenario import available_scenarios, load_scenario
         for name in available_scenarios():
