@@ -104,3 +104,36 @@ def test_mgs_paper_refuses_a_too_short_duration(tmp_path, capsys):
     assert main(["paper", "--out", str(tmp_path), "--duration", "0.5"]) == 2
     assert "--duration 0.5" in capsys.readouterr().err
     assert not any(tmp_path.iterdir())
+
+
+def test_the_summary_states_the_smallest_crack_the_current_could_detect():
+    from types import SimpleNamespace
+    from mgs_twin.diagnosis.monitoring import current_detectability
+    w = lambda rpm, nm: SimpleNamespace(indicators={"op.speed_ref": rpm * 2 * math.pi / 60,  # noqa: E731
+                                                    "op.load_torque": nm})
+    words = current_detectability(w(1000.4, 5.0))
+    assert words.startswith("smallest detectable crack from the current alone at 1000 rpm, 5.00 N*m"), words
+    assert current_detectability(w(1500.0, 5.0)).startswith("UNKNOWN")
+    assert current_detectability(w(1000.0, 11.0)).startswith("UNKNOWN")
+    assert "UNKNOWN (no measured" in current_detectability(SimpleNamespace(indicators={}))
+
+
+@pytest.mark.slow
+def test_quick_detectability_map_writes_page_plot_and_table(tmp_path):
+    """The map on its smallest grid (1000 rpm, 5 N*m, 25 rad/s, 0.01 A; cracks 0.25 and 0.75, 1.8 s runs):
+    the page, the plot and a table the diagnosis can read; the ideal bound never falls with depth, the
+    vibration monitor detects the 75 % crack in every steady window, no healthy window alarms."""
+    from mgs_twin.paper.detectability_map import QUICK_GRID, run_map
+    table = tmp_path / "table.json"
+    doc = run_map(tmp_path, grid=QUICK_GRID, table=table, log=lambda s: None)
+    assert (tmp_path / "detectability.png").read_bytes()[:4] == b"\x89PNG"
+    page = (tmp_path / "detectability.md").read_text()
+    assert "| 1000 | 5 | 25 | 0.01 |" in page and "Grid: motor speed (1000.0,) rpm" in page
+    (cell,) = doc["cells"]
+    assert cell["windows"] >= 2
+    assert cell["ideal_pd"][0] <= cell["ideal_pd"][1]
+    assert cell["vibration_rate"][1] == 1.0 and cell["vibration_min_crack"] is not None
+    assert cell["false_current"] == 0.0 and cell["false_vibration"] == 0.0
+    assert all(0.0 <= r <= 1.0 for r in cell["current_rate"] + cell["vibration_rate"])
+    v, words = smallest_crack(1000.0, 5.0, path=table)
+    assert words.startswith("smallest detectable crack from the current alone at 1000 rpm, 5.00 N*m")

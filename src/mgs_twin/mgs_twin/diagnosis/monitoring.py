@@ -166,6 +166,17 @@ def result_to_dict(r: WindowResult) -> Dict[str, Any]:
     }
 
 
+def current_detectability(r: WindowResult) -> str:
+    """Words: the smallest crack the motor current could detect at the window's measured
+    operating point (op.speed_ref [rad/s], op.load_torque [N*m]), from the detectability map
+    shipped with mgs_twin.paper (``mgs detectability``); UNKNOWN outside the map."""
+    from mgs_twin.paper.detectability_table import smallest_crack
+    sp, ld = r.indicators.get("op.speed_ref"), r.indicators.get("op.load_torque")
+    if sp is None or ld is None:
+        return "smallest detectable crack from the current alone: UNKNOWN (no measured operating point)"
+    return smallest_crack(sp * 60.0 / (2.0 * math.pi), ld, noise_a=DEFAULT_NOISE.current_std)[1]
+
+
 def summarize(results: List[WindowResult]) -> str:
     """Lines for a person: the last window's state per subsystem, with reasons."""
     if not results:
@@ -182,6 +193,8 @@ def summarize(results: List[WindowResult]) -> str:
              f"{last.t_start_ns * 1e-9:.3f}-{last.t_end_ns * 1e-9:.3f} s):"]
     for sub, lvl in d.levels.items():
         lines.append(f"  {sub:14s} {lvl:7s} (worst {worst.get(sub, lvl)}): {d.reasons.get(sub, '')}")
+        if sub == "motor current":
+            lines.append(f"  {'':14s} {current_detectability(last)}")
     if d.crack_estimate is not None:
         lines.append(f"  crack estimate: {d.crack_estimate:.2f} of the pinion tooth root")
     return "\n".join(lines)

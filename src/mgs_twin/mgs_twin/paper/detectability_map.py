@@ -17,9 +17,9 @@ noise (× motor speed), at each cell:
   reference made at the same cell (same speed, load, tuning and sensor noise:
   ``REF_SEEDS`` noise seeds of the healthy run), and tested with another seed
   (``TEST_SEED``): the fraction of steady windows whose "motor current"
-  verdict (current-only monitor: no vibration fed,
-  ``require_vibration=False``) or "gear mesh" verdict (vibration fed) is
-  WARN or ERROR.  The healthy run's rate is the false-alarm rate.
+  verdict (the current-only verdict: that subsystem reads only the cur./iq.
+  indicators, ``mgs_monitor.diagnosis.subsystem_of``, so one monitor fed
+  with vibration gives both) or "gear mesh" verdict is WARN or ERROR.  The healthy run's rate is the false-alarm rate.
 
 The physics does not depend on the noise seed (the noise is the sensor
 model), so each (speed, load, bandwidth, crack) runs once and feeds every
@@ -63,12 +63,12 @@ class MapGrid:
     current-sensor noise rms per phase [A], crack depth ratios [1]; duration_s and settle_s [s]
     of each run (windows starting before settle_s are left out)."""
 
-    speeds_rpm: Tuple[float, ...] = (1000.0, 1500.0)
+    speeds_rpm: Tuple[float, ...] = (1000.0,)
     loads_nm: Tuple[float, ...] = (1.0, 5.0, 10.0)
     bandwidths: Tuple[float, ...] = (25.0, 120.0)
     noises_a: Tuple[float, ...] = (0.01, 0.001)
     cracks: Tuple[float, ...] = (0.1, 0.25, 0.5, 0.75)
-    duration_s: float = 3.0
+    duration_s: float = 2.4
     settle_s: float = 0.8
 
 
@@ -165,9 +165,10 @@ def run_cell_group(speed: float, load: float, bw: float, grid: MapGrid, log) -> 
         cur, vib, ideal = {}, {}, {}
         nwin = 0
         for d in (0.0,) + tuple(grid.cracks):
+            # one monitor, vibration fed: its "motor current" verdict reads the cur./iq. indicators only
+            # (mgs_monitor.diagnosis.subsystem_of), i.e. it is the current-only verdict
             wv = _steady(_windows(runs[d], ConditionMonitor(MonitorParams(), baseline=table), noise), settle_ns)
-            wc = _steady(_windows(runs[d], ConditionMonitor(MonitorParams(require_vibration=False), baseline=table),
-                                  noise, vibration=False), settle_ns)
+            wc = wv
             vib[d] = float(np.mean([r.diagnosis.levels["gear mesh"] in ALARM for r in wv])) if wv else float("nan")
             cur[d] = float(np.mean([r.diagnosis.levels["motor current"] in ALARM for r in wc])) if wc else float("nan")
             if d > 0:
@@ -177,7 +178,7 @@ def run_cell_group(speed: float, load: float, bw: float, grid: MapGrid, log) -> 
                           {d: vib[d] for d in grid.cracks}, cur[0.0], vib[0.0], nwin,
                           {d: float(np.sqrt(np.mean(deltas[d][:, th >= grid.settle_s] ** 2))) for d in grid.cracks}))
     log(f"  {speed:g} rpm, {load:g} N*m, speed loop {bw:g} rad/s: {len(runs)} runs + "
-        f"{len(grid.noises_a) * (len(REF_SEEDS) + 2 * len(runs))} monitor passes in {time.monotonic() - t1:.1f} s")
+        f"{len(grid.noises_a) * (len(REF_SEEDS) + len(runs))} monitor passes in {time.monotonic() - t1:.1f} s")
     return cells
 
 

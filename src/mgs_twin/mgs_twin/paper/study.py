@@ -50,7 +50,12 @@ VARIANTS: Tuple[Tuple[str, str, Dict[str, Any], Dict[str, Dict[str, Any]]], ...]
     ("ideal gears", "e1 = e2 = 0 and e_r = 0", {}, {"gearbox": {**_NO_ECC, **_NO_TE}}),
     ("ideal gears, 10 N*m", "e1 = e2 = e_r = 0 at 10 N*m", {"load_nm": 10.0},
      {"gearbox": {**_NO_ECC, **_NO_TE}}),
+    ("ideal gears, 10 N*m, 120 rad/s", "e1 = e2 = e_r = 0 at 10 N*m with the 120 rad/s speed loop: every "
+     "change towards a larger current signature at once", {"load_nm": 10.0},
+     {"gearbox": {**_NO_ECC, **_NO_TE}, "controller": {"bandwidth": 120.0}}),
 )
+#: Variants that change more than one assumption (left out when naming the deciding one).
+COMBINED = ("ideal gears", "ideal gears, 10 N*m", "ideal gears, 10 N*m, 120 rad/s")
 QUICK_VARIANTS = ("paper point", "ideal gears")
 
 
@@ -200,18 +205,21 @@ def run_paper(out: Path, quick: bool = False, log: Callable[[str], None] = print
 
 
 def deciding_assumption(rows: List[VariantRow]) -> str:
-    """Words: which variant moves the crack's f_r line and current sidebands most against the paper point."""
-    if not rows:
+    """Words: which single assumption moves the crack's f_r line and current sidebands most
+    against the paper point, and the largest current-sideband change of any variant."""
+    if len(rows) < 2:
         return ""
     base = rows[0]
-    rest = rows[1:]
-    if not rest:
-        return ""
-    by_fr = max(rest, key=lambda r: abs(r.d_fr_acc - base.d_fr_acc))
-    by_sb = max(rest, key=lambda r: abs(r.d_sideband_db - base.d_sideband_db))
-    return (f"The f_r line's response to the crack moves most with **{by_fr.name}** ({base.d_fr_acc:+.1f} % -> "
-            f"{by_fr.d_fr_acc:+.1f} %, healthy f_r {base.fr_acc_rel:.2f} % -> {by_fr.fr_acc_rel:.2f} % of f_m); the "
-            f"current sidebands' with **{by_sb.name}** ({base.d_sideband_db:+.2f} dB -> {by_sb.d_sideband_db:+.2f} dB).")
+    single = [r for r in rows[1:] if r.name not in COMBINED] or rows[1:]
+    by_fr = max(single, key=lambda r: abs(r.d_fr_acc - base.d_fr_acc))
+    by_sb = max(single, key=lambda r: abs(r.d_sideband_db - base.d_sideband_db))
+    top = max(rows, key=lambda r: r.d_sideband_db)
+    return (f"One assumption at a time, the crack's change of the f_r line moves most with **{by_fr.name}** "
+            f"({base.d_fr_acc:+.1f} % at the paper point -> {by_fr.d_fr_acc:+.1f} %; healthy f_r line "
+            f"{base.fr_acc_rel:.2f} % -> {by_fr.fr_acc_rel:.2f} % of f_m), the current sidebands' with "
+            f"**{by_sb.name}** ({base.d_sideband_db:+.2f} dB -> {by_sb.d_sideband_db:+.2f} dB). The largest "
+            f"current-sideband change of any variant is {top.d_sideband_db:+.2f} dB (**{top.name}**), against the "
+            f">= 3 dB that claim 12's rule asks for.")
 
 
 def render_page(res: PaperResult, quick: bool = False) -> str:
