@@ -63,7 +63,7 @@ class MapGrid:
     current-sensor noise rms per phase [A], crack depth ratios [1]; duration_s and settle_s [s]
     of each run (windows starting before settle_s are left out)."""
 
-    speeds_rpm: Tuple[float, ...] = (1000.0,)
+    speeds_rpm: Tuple[float, ...] = (1000.0, 1500.0)
     loads_nm: Tuple[float, ...] = (1.0, 5.0, 10.0)
     bandwidths: Tuple[float, ...] = (25.0, 120.0)
     noises_a: Tuple[float, ...] = (0.01, 0.001)
@@ -294,10 +294,14 @@ def _plot(doc: Dict, path: Path) -> None:
     rows = math.ceil(n / cols)
     fig, axes = plt.subplots(rows, cols, figsize=(4 * cols, 3.2 * rows), squeeze=False)
     for ax, (s, b, nz) in zip(axes.flat, combos):
+        loads = sorted({c["load_nm"] for c in doc["cells"]})
         for c in [c for c in doc["cells"] if (c["speed_rpm"], c["bandwidth"], c["noise_a"]) == (s, b, nz)]:
-            ax.plot(g["cracks"], c["ideal_pd"], ":", marker="o", ms=3, label=f"ideal, {c['load_nm']:g} N·m")
-            ax.plot(g["cracks"], c["current_rate"], "-", marker="s", ms=3, label=f"current, {c['load_nm']:g} N·m")
-            ax.plot(g["cracks"], c["vibration_rate"], "--", marker="^", ms=3, label=f"vibration, {c['load_nm']:g} N·m")
+            col = plt.cm.viridis(loads.index(c["load_nm"]) / max(len(loads) - 1, 1) * 0.85)
+            ax.plot(g["cracks"], c["ideal_pd"], ":", color=col, marker="o", ms=3, label=f"ideal, {c['load_nm']:g} N·m")
+            ax.plot(g["cracks"], c["current_rate"], "-", color=col, marker="s", ms=3,
+                    label=f"current monitor, {c['load_nm']:g} N·m")
+            ax.plot(g["cracks"], c["vibration_rate"], "--", color=col, marker="^", ms=3,
+                    label=f"vibration monitor, {c['load_nm']:g} N·m")
         ax.set(title=f"{s:g} rpm, {b:g} rad/s, {nz:g} A", xlabel="crack depth ratio", ylabel="detection rate / P_D",
                ylim=(-0.05, 1.05))
         ax.axhline(doc["rate"], color="0.7", lw=0.6)
