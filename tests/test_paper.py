@@ -113,7 +113,7 @@ def test_the_summary_states_the_smallest_crack_the_current_could_detect():
                                                     "op.load_torque": nm})
     words = current_detectability(w(1000.4, 5.0))
     assert words.startswith("smallest detectable crack from the current alone at 1000 rpm, 5.00 N*m"), words
-    assert current_detectability(w(1500.0, 5.0)).startswith("UNKNOWN")
+    assert current_detectability(w(1250.0, 5.0)).startswith("UNKNOWN")          # between mapped speeds
     assert current_detectability(w(1000.0, 11.0)).startswith("UNKNOWN")
     assert "UNKNOWN (no measured" in current_detectability(SimpleNamespace(indicators={}))
 
