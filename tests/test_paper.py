@@ -137,3 +137,12 @@ def test_quick_detectability_map_writes_page_plot_and_table(tmp_path):
     assert all(0.0 <= r <= 1.0 for r in cell["current_rate"] + cell["vibration_rate"])
     v, words = smallest_crack(1000.0, 5.0, path=table)
     assert words.startswith("smallest detectable crack from the current alone at 1000 rpm, 5.00 N*m")
+
+
+@pytest.mark.parametrize("verb", ["paper", "detectability"])
+def test_out_that_is_a_file_is_refused(tmp_path, capsys, verb):
+    f = tmp_path / "notes.txt"
+    f.write_text("kept")
+    assert main([verb, "--out", str(f), "--quick"]) == 2
+    assert f"--out {f}: exists and is not a folder" in capsys.readouterr().err
+    assert f.read_text() == "kept"

@@ -19,6 +19,9 @@ def add_paper_parsers(sub) -> None:
 
 
 def main_paper(a) -> int:
+    if a.out.exists() and not a.out.is_dir():
+        print(f"mgs {a.verb}: --out {a.out}: exists and is not a folder", file=sys.stderr)
+        return 2
     if a.verb == "paper":
         from .study import run_paper
         if a.duration is not None and not (a.duration > 1.2):
