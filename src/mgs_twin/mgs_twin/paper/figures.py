@@ -52,7 +52,7 @@ def _series_and_spectrum(cases: Mapping[float, CaseSignals], get, fs_of, t_of, s
                          fmax_of, out_path: Path, revs: float = 2.0) -> Path:
     plt = _plt()
     fig, ax = plt.subplots(2, 1, figsize=(10, 7))
-    for d, c in cases.items():
+    for d, c in sorted(cases.items(), reverse=True):    # deepest first: the healthy curve stays visible
         t, x = _tail(t_of(c), get(c), c.f_r, revs)
         ax[0].plot(t * 1e3, x * scale, color=COLORS.get(d), lw=0.7, label=f"crack {d:.0%}")
         f, a = amplitude_spectrum(get(c), fs_of(c))
