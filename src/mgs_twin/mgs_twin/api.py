@@ -365,7 +365,7 @@ def _diagnose_live_bag(bag_dir: Path, metadata, ports: Dict[str, str], out_dir, 
     from .diagnosis.live_bag import diagnose_live_bag, live_report
     res = diagnose_live_bag(bag_dir, metadata, ports, rig=rig, t_from_s=t_from, t_to_s=t_to, log=log)
     report = {"bag": str(bag_dir.name), "software_version": software_version(),
-              **live_report(res, t_from, t_to, summarize(res["windows"]))}
+              **live_report(res, t_from, t_to, summarize(res["windows"], current_map=False))}
     out_dir = bag_dir if out_dir is None else Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     (out_dir / "report.json").write_text(json.dumps(report, indent=1, default=float))

@@ -177,8 +177,10 @@ def current_detectability(r: WindowResult) -> str:
     return smallest_crack(sp * 60.0 / (2.0 * math.pi), ld, noise_a=DEFAULT_NOISE.current_std)[1]
 
 
-def summarize(results: List[WindowResult]) -> str:
-    """Lines for a person: the last window's state per subsystem, with reasons."""
+def summarize(results: List[WindowResult], current_map: bool = True) -> str:
+    """Lines for a person: the last window's state per subsystem, with reasons; with
+    ``current_map`` (the twin's own gearbox, not a rig's) also the smallest crack the motor
+    current could detect at the measured operating point (:func:`current_detectability`)."""
     if not results:
         return "diagnosis: no complete analysis window (run shorter than the window, or no data)"
     last = results[-1]
@@ -193,7 +195,7 @@ def summarize(results: List[WindowResult]) -> str:
              f"{last.t_start_ns * 1e-9:.3f}-{last.t_end_ns * 1e-9:.3f} s):"]
     for sub, lvl in d.levels.items():
         lines.append(f"  {sub:14s} {lvl:7s} (worst {worst.get(sub, lvl)}): {d.reasons.get(sub, '')}")
-        if sub == "motor current":
+        if sub == "motor current" and current_map:
             lines.append(f"  {'':14s} {current_detectability(last)}")
     if d.crack_estimate is not None:
         lines.append(f"  crack estimate: {d.crack_estimate:.2f} of the pinion tooth root")
