@@ -26,7 +26,7 @@ from __future__ import annotations
 import json
 import math
 from dataclasses import dataclass, field
-from typing import Any, Dict, Mapping, Optional
+from typing import Any, Dict, Mapping
 
 import numpy as np
 
@@ -160,13 +160,6 @@ def line_amplitude(x: np.ndarray, fs: float, f: float) -> float:
     n = np.arange(x.size)
     w = np.hanning(x.size)
     return float(2.0 * abs(np.sum(w * x * np.exp(-2j * math.pi * f * n / fs))) / np.sum(w))
-
-
-def spectral_floor(x: np.ndarray, fs: float, f_max: Optional[float] = None) -> float:
-    """The median of the amplitude spectrum up to ``f_max`` [unit of x]: the broadband floor."""
-    f, a = amplitude_spectrum(x, fs)
-    sel = (f > 0) & ((f <= f_max) if f_max else True)
-    return float(np.median(a[sel]))
 
 
 def summary_numbers(c: CaseSignals) -> Dict[str, float]:

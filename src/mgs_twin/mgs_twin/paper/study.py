@@ -21,7 +21,7 @@ from __future__ import annotations
 import math
 import os
 import time
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any, Callable, Dict, List, Mapping, Optional, Tuple
 
@@ -114,7 +114,6 @@ def tvms_curves(parameters: Optional[Mapping[str, Mapping[str, Any]]] = None,
     """The twin's TVMS over one pinion revolution per crack depth [N/m] (the table the
     drivetrain integrates with, ``Drivetrain.table``; Fig. 8/9) and the pinion's z_1."""
     from mgs_twin.physics import build
-    from mgs_twin.lockstep.participants import build_models  # noqa: F401  (same import path as the runs)
     from .cases import scenario_for
     gb = build("gearbox", scenario_for(PAPER_POINT), (parameters or {}).get("gearbox"))
     return {d: np.array(gb.table(d)[:, 0]) for d in depths}, int(gb._pair.z_pinion)
@@ -153,7 +152,7 @@ def run_paper(out: Path, quick: bool = False, log: Callable[[str], None] = print
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     dur = duration_s if duration_s is not None else (1.6 if quick else 4.0)
-    settle = settle_s if settle_s is not None else (1.0 if quick else 1.0)
+    settle = settle_s if settle_s is not None else 1.0
     base = replace(PAPER_POINT, duration_s=dur, settle_s=settle)
     cache: Dict[tuple, CaseSignals] = {}
     sim = [0.0]
