@@ -15,7 +15,7 @@ def add_paper_parsers(sub) -> None:
     dm.add_argument("--out", type=Path, default=Path("docs"), help="folder of the page and plot (default: docs)")
     dm.add_argument("--quick", action="store_true", help="a small grid with short runs (a smoke test)")
     dm.add_argument("--table", type=Path, help="where to write the package-data table "
-                    "(default: the shipped one in mgs_twin/paper/data, full grid only)")
+                    "(default: the shipped one, ros2_ws/baselines/current_detectability.json; full grid only)")
 
 
 def main_paper(a) -> int:

@@ -25,7 +25,7 @@ The physics does not depend on the noise seed (the noise is the sensor
 model), so each (speed, load, bandwidth, crack) runs once and feeds every
 monitor.  :func:`run_map` writes ``detectability.md`` and
 ``detectability.png`` into ``out`` and, for the full grid, the package-data
-table ``data/current_detectability.json`` that the diagnosis reads
+table ``ros2_ws/baselines/current_detectability.json`` that the diagnosis reads
 (:mod:`.detectability_table`).
 """
 from __future__ import annotations

@@ -1,6 +1,7 @@
 """The shipped detectability table: the smallest crack the current-only monitor detects, by operating point.
 
-``data/current_detectability.json`` is written by ``mgs detectability``
+``current_detectability.json`` among the shipped baselines (``ros2_ws/baselines/``,
+package data of :mod:`mgs_twin.shipped`) is written by ``mgs detectability``
 (:mod:`.detectability_map`, the full grid).  :func:`smallest_crack` reads it
 at a measured operating point for one speed-loop tuning and one sensor noise
 (the twin's defaults: 25 rad/s, 0.01 A): linear in load between mapped
@@ -16,7 +17,9 @@ import math
 from pathlib import Path
 from typing import Optional, Tuple
 
-TABLE_PATH = Path(__file__).resolve().parent / "data" / "current_detectability.json"
+from ..shipped import shipped_path
+
+TABLE_PATH = shipped_path("baselines") / "current_detectability.json"
 #: A measured speed within this fraction of a mapped speed reads that speed's row.
 SPEED_TOL = 0.05
 
