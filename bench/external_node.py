@@ -32,6 +32,7 @@ os.environ.setdefault("ROS_LOG_DIR", os.path.join(os.path.dirname(__file__), "..
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "examples"))
 
+from _machine import print_reference  # noqa: E402
 from mgs_twin.lockstep.participants import build_models  # noqa: E402
 from mgs_twin.scenario import load_scenario  # noqa: E402
 from mgs_twin.lockstep.schedule import run_batch  # noqa: E402
@@ -80,6 +81,7 @@ def main(argv=None) -> int:
     a = ap.parse_args(argv)
     print(f"default scenario, {a.duration:g} s simulated per run, exchange step {a.step_us} us, "
           f"median of {a.repeat}; load average {os.getloadavg()[0]:.2f} at start")
+    mref = print_reference("before:")
     ref = [batch_rtf(a.duration, a.step_us) for _ in range(a.repeat)]
     print(f"  machine reference: physics without ROS (run_batch)   {statistics.median(ref):6.2f} x real time  "
           f"({' '.join(f'{r:.2f}' for r in ref)})", flush=True)
@@ -94,6 +96,9 @@ def main(argv=None) -> int:
     print(f"  ratio ordinary node / in process: {rtf / statistics.median(r[0] for r in inproc):.2f}; "
           f"issue 13 (>= 1x at 1 ms): {'met' if rtf >= 1.0 else 'NOT met'}; load average "
           f"{os.getloadavg()[0]:.2f} at end")
+    print(f"  normalised (a machine whose reference substep takes 1 us): physics without ROS "
+          f"{mref.norm_rate(statistics.median(ref)):.2f}x, ordinary node {mref.norm_rate(rtf):.2f}x")
+    print_reference("after: ")
     return 0
 
 

@@ -24,6 +24,7 @@ import sys
 
 os.environ.setdefault("ROS_LOG_DIR", os.path.join(os.path.dirname(__file__), "..", "build", "ros_log"))
 
+from _machine import print_reference  # noqa: E402
 from mgs_twin.lockstep.domain import private_domain  # noqa: E402
 from mgs_twin.lockstep.probe import PortProbe  # noqa: E402
 from mgs_twin.lockstep.runtime import TwinSpec, run_in_process, run_multiprocess  # noqa: E402
@@ -51,6 +52,7 @@ def main(argv=None) -> int:
     ap.add_argument("--duration", type=float, default=5.0, help="simulated seconds at 1 ms steps")
     ap.add_argument("--repeat", type=int, default=3)
     a = ap.parse_args(argv)
+    ref = print_reference("before:")
     print(f"bare lock-step protocol, trivial physics, {a.duration:g} s simulated at 1 ms "
           f"({int(a.duration * 1000)} steps), {a.repeat} runs each")
     for label, mp, listener in (("one process (EventsExecutor)", False, False),
@@ -59,7 +61,9 @@ def main(argv=None) -> int:
         rates = [measure(mp, a.duration, 1000, listener) for _ in range(a.repeat)]
         med = statistics.median(rates)
         print(f"  {label:40s} steps/s: min {min(rates):7.0f}  median {med:7.0f}  max {max(rates):7.0f}"
-              f"  -> real-time factor {med * 1e-3:5.2f}x at 1 ms, {med * 1e-4:5.2f}x at 100 us")
+              f"  -> real-time factor {med * 1e-3:5.2f}x at 1 ms, {med * 1e-4:5.2f}x at 100 us"
+              f"  (normalised median {ref.norm_rate(med):6.0f} steps/s)", flush=True)
+    print_reference("after: ")
     print("targets (issue 2): >= 12,000 steps/s in one process, >= 4,000 across processes")
     return 0
 

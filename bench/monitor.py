@@ -17,6 +17,7 @@ import sys
 import time
 from typing import Optional, Sequence
 
+from _machine import print_reference
 from mgs_monitor import BaselineTable, ConditionMonitor, MonitorParams
 from mgs_monitor.synthetic import GearSignal, frames, generate, push
 
@@ -47,6 +48,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     ap.add_argument("--frame-ms", type=int, default=1, help="frame length [ms]")
     ap.add_argument("--repeat", type=int, default=3, help="runs; the best is reported")
     args = ap.parse_args(argv)
+    ref0 = print_reference("before:")
     # a baseline table so the diagnosis path is timed too (from a short healthy run)
     mon = ConditionMonitor(MonitorParams())
     mon.push_operating_point(0, SIGNAL.pinion_speed, 5.0)
@@ -66,6 +68,9 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     print(f"monitor: {args.duration:g} s simulated in {best:.3f} s wall (best of {args.repeat}), "
           f"{windows} windows of 4 revolutions, {args.frame_ms} ms frames: "
           f"{ratio:.1f}x real time (target >= 20x)")
+    ref1 = print_reference("after: ")
+    print(f"normalised (a machine whose reference substep takes 1 us): "
+          f"{ratio * 0.5 * (ref0.us + ref1.us):.2f}x real time")
     return 0 if ratio >= 20.0 else 1
 
 

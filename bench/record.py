@@ -45,6 +45,7 @@ import tempfile
 import time
 from pathlib import Path
 
+from _machine import print_reference
 from mgs_twin.bag import BagWriter, UnknownTypeError, load_schema
 
 DT_NS = 1_000_000          # exchange step [ns]
@@ -143,6 +144,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--no-twin", action="store_true", help="skip the full-twin half")
     args = parser.parse_args(argv)
     root = Path(tempfile.mkdtemp(dir=args.dir))
+    ref = print_reference("before:")
     try:
         print(f"{args.steps} steps of 1 ms, 4 messages per step ({', '.join(_types().values())})")
         print(f"{'compression':>11} {'msg/s':>10} {'payload MB/s':>13} {'file MB/s':>10} "
@@ -150,7 +152,9 @@ def main(argv: list[str] | None = None) -> int:
         for comp in args.compression:
             r = bench(args.steps, comp, root)
             print(f"{comp:>11} {r['messages_per_s']:>10.0f} {r['payload_MB_per_s']:>13.1f} "
-                  f"{r['file_MB_per_s']:>10.1f} {r['file_MB']:>8.1f} {r['x_real_time']:>12.1f}")
+                  f"{r['file_MB_per_s']:>10.1f} {r['file_MB']:>8.1f} {r['x_real_time']:>12.1f}"
+                  f"  (normalised {ref.norm_rate(r['messages_per_s']):.0f} msg/s, "
+                  f"{ref.norm_rate(r['x_real_time']):.2f}x)")
         if not args.no_twin:
             print(f"\nfull twin, default scenario, {args.twin_duration:g} s simulated, one process, "
                   f"fastest of {args.repeats}:")
@@ -160,6 +164,7 @@ def main(argv: list[str] | None = None) -> int:
             print(f"  with recorder    {t['with_s']:6.2f} s wall  "
                   f"(runs: {', '.join(f'{x:.2f}' for x in t['all_with'])}; {t['messages']} messages)")
             print(f"  recorder's share of the run: {100 * t['share']:.1f} % (target < 15 %)")
+        print_reference("after: ")
     finally:
         shutil.rmtree(root, ignore_errors=True)
     return 0

@@ -31,6 +31,8 @@ import threading
 import time
 from pathlib import Path
 
+from _machine import print_reference
+
 READER = textwrap.dedent("""
     import sys, time, rclpy
     from rclpy.executors import SingleThreadedExecutor
@@ -61,6 +63,7 @@ def main() -> int:
     ap.add_argument("--rate", type=float, default=1.5)
     ap.add_argument("--slow-ms", type=float, default=2.0)
     a = ap.parse_args()
+    print_reference()    # not a speed figure: the machine's state beside the counts
 
     from mgs_twin.bag import BagWriter
     from mgs_twin.lockstep.domain import private_domain

@@ -157,8 +157,20 @@ def _bearing_force(j, xb, yb, th_shaft, P, BR, RC, RS):
     if BR[j, B_LIN] > 0.5:
         return -BR[j, B_KLIN] * xb, -BR[j, B_KLIN] * yb
     thc = P[P_CAGE] * BR[j, B_CAGE] * th_shaft
-    c0 = math.cos(thc)
-    s0 = math.sin(thc)
+    return _bearing_force_cs(j, xb, yb, math.cos(thc), math.sin(thc), BR, RC, RS)
+
+
+@njit(cache=True, fastmath=False)
+def _bearing_force_cs(j, xb, yb, c0, s0, BR, RC, RS):
+    """``_bearing_force`` given (c0, s0) = (cos, sin) of the cage angle [-].
+
+    The roller directions th_i = th_c + 2 pi i / N are rotated from the
+    precomputed (RC, RS) = (cos, sin)(2 pi i / N) by angle addition, so one
+    cos/sin pair serves every roller (and both bearings of a shaft when their
+    cage ratios are equal: ``rhs``).
+    """
+    if BR[j, B_LIN] > 0.5:
+        return -BR[j, B_KLIN] * xb, -BR[j, B_KLIN] * yb
     gam = BR[j, B_GAM]
     kb = BR[j, B_KB]
     fx = 0.0
@@ -253,10 +265,21 @@ def rhs(x, U, P, BR, RC, RS, TB, dx, aux):
     k, sh0, sh1, sh2, sp0, sp1, sp2 = mesh_contacts(thp, P, TB)
     lnn = P[P_LNN]
 
-    # static transmission error e(t) = e0 + e_r sin(n_e theta_p) (physics.md)
+    # static transmission error e(t) = e0 + e_r sin(n_e theta_p) (physics.md); with
+    # n_e = 1 and phi_p = 0 (the defaults) its angle is the pinion's eccentricity angle,
+    # bit for bit: one cos/sin pair serves both (the same float argument, the same values)
     ph = P[P_EORD] * thp
-    e = P[P_E0] + P[P_ERR] * math.sin(ph)
-    ed = P[P_ERR] * P[P_EORD] * wp * math.cos(ph)
+    aph = thp + P[P_PHP]
+    cthp = math.cos(aph)
+    sthp = math.sin(aph)
+    if ph == aph:
+        sph = sthp
+        cph = cthp
+    else:
+        sph = math.sin(ph)
+        cph = math.cos(ph)
+    e = P[P_E0] + P[P_ERR] * sph
+    ed = P[P_ERR] * P[P_EORD] * wp * cph
     rbp = P[P_RBP]
     rbg = P[P_RBG]
     d = rbp * thp - rbg * thg + yp - yg - e
@@ -339,17 +362,24 @@ def rhs(x, U, P, BR, RC, RS, TB, dx, aux):
     Fxp = -Fsx + Ffx
     Fyp = -Fsy - Fn
     Qp = TI - Fn * rbp + Tfp
-    cth = math.cos(thp + P[P_PHP])
-    sth = math.sin(thp + P[P_PHP])
+    cth = cthp
+    sth = sthp
     ep = P[P_EP]
     ap = (Qp + ep * (Fxp * sth - Fyp * cth)) / P[P_JP]
     dx[nd + 1] = ap
     dx[nd + 4] = Fxp / P[P_MP] + ep * (wp * wp * cth + ap * sth)
     dx[nd + 5] = Fyp / P[P_MP] - g + ep * (wp * wp * sth - ap * cth)
+    # bearings 1, 2 share the cage angle (and its cos/sin) when their cage ratios are equal
+    c0 = 1.0
+    s0 = 0.0
     for j in range(2):
         ix = 8 + 2 * j
         lev = z2 if j == 0 else z1
-        fbx, fby = _bearing_force(j, x[ix], x[ix + 1], thp, P, BR, RC, RS)
+        if j == 0 or BR[1, B_CAGE] != BR[0, B_CAGE]:
+            thc = P[P_CAGE] * BR[j, B_CAGE] * thp
+            c0 = math.cos(thc)
+            s0 = math.sin(thc)
+        fbx, fby = _bearing_force_cs(j, x[ix], x[ix + 1], c0, s0, BR, RC, RS)
         mb = BR[j, B_M]
         cb = BR[j, B_C]
         dx[nd + ix] = (-cb * x[nd + ix] + lev * Fsx + fbx) / mb
@@ -380,7 +410,11 @@ def rhs(x, U, P, BR, RC, RS, TB, dx, aux):
     for j in range(2, 4):
         ix = 8 + 2 * j
         lev = z4 if j == 2 else z3
-        fbx, fby = _bearing_force(j, x[ix], x[ix + 1], -thg, P, BR, RC, RS)   # cage turns cw
+        if j == 2 or BR[3, B_CAGE] != BR[2, B_CAGE]:
+            thc = P[P_CAGE] * BR[j, B_CAGE] * -thg          # the cage turns clockwise
+            c0 = math.cos(thc)
+            s0 = math.sin(thc)
+        fbx, fby = _bearing_force_cs(j, x[ix], x[ix + 1], c0, s0, BR, RC, RS)
         mb = BR[j, B_M]
         cb = BR[j, B_C]
         dx[nd + ix] = (-cb * x[nd + ix] + lev * Fsx + fbx) / mb
