@@ -11,40 +11,134 @@ one process and with one process per node, and prints the real-time factor
 (simulated seconds per wall second, from the first grant to the end: start-up
 and discovery excluded; the median over ``--repeat`` runs).
 
-Issue 7's figures: must >= 1.5 at 1 ms in one process (real time with margin
-beside a rig); target >= 1.0 at 200 us; the moonshot is 100 us.  The machine
+Issue 18's figures: must >= 2.0 at 1 ms in one process (issue 7's was 1.5)
+and >= 1.0 with one process per node; target >= 1.0 at 200 us; the moonshot
+is 100 us.  The machine
 is shared: compare runs made under the same load (farm-bench pairs them).
+Every row also prints the machine reference (bench/_machine.py) measured just
+before its runs and the median normalised by it (scaled to a machine whose
+reference substep takes 1 us).
+
+``--profile`` runs each exchange step once in one process with timers
+around the parts of a step instead (the gearbox's, the drive's and the
+controller's ``step``, the monitor's and the recorder's callbacks, the
+encoding of the port values) and prints the wall time per step of each and
+of the rest (the protocol: grants, progress reports, deliveries, executor).
+The timers cost ~1 us each, so the profiled run is a little slower.
+
+``--substep-us`` overrides the gearbox's RK4 substep (default 10 us) through
+the run's parameter overrides (it changes the outputs: see docs/design.md).
 """
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import os
 import statistics
 import sys
 import tempfile
+import time
+from collections import defaultdict
 from pathlib import Path
 
 os.environ.setdefault("ROS_LOG_DIR", os.path.join(os.path.dirname(__file__), "..", "build", "ros_log"))
 
+from _machine import print_reference  # noqa: E402
 from mgs_twin.api import run_twin  # noqa: E402
 from mgs_twin.lockstep.domain import private_domain  # noqa: E402
 from mgs_twin.scenario import load_scenario  # noqa: E402
 
 LAYOUTS = {"process": False, "processes": True}
-MUST = {(1000, "process"): 1.5}
+MUST = {(1000, "process"): 2.0, (1000, "processes"): 1.0}   # issue 18
 TARGET = {(200, "process"): 1.0}
 
 
-def measure(step_us: int, processes: bool, duration_s: float) -> float:
+def measure(step_us: int, processes: bool, duration_s: float, parameters=None) -> float:
     """Real-time factor [-] of one run of the default scenario."""
+    rep = _run(step_us, processes, duration_s, parameters)
+    return rep.sim_s / rep.wall_s
+
+
+def _run(step_us: int, processes: bool, duration_s: float, parameters=None):
     scenario = load_scenario("default").with_overrides(duration_s=duration_s, step_us=step_us)
     with tempfile.TemporaryDirectory(prefix="mgs_bench_twin_") as tmp, private_domain() as domain:
         rep = run_twin(scenario, bag_dir=Path(tmp) / "bag", processes=processes, domain_id=domain,
-                       log=lambda s: None, timeout_s=600)
+                       log=lambda s: None, timeout_s=600, parameters=parameters)
     if not rep.ok:
         raise SystemExit(f"run failed (step {step_us} us, {'processes' if processes else 'one process'}): "
                          f"{rep.message}")
-    return rep.sim_s / rep.wall_s
+    return rep
+
+
+def profile(step_us: int, duration_s: float, parameters=None) -> None:
+    """One one-process run with timers around the parts of a step; print us per step.
+
+    A short unprofiled run first loads the compiled kernels (numba caches), so the
+    figures are those of a warm process.  Each part is timed in wall time and in its
+    thread's CPU time (``time.thread_time``); the run's total CPU time is the
+    process's (``time.process_time``: every thread, Fast DDS's included) from the
+    first gearbox step to the last (start-up and shut-down excluded).  On a
+    loaded machine the CPU figures are the ones that compare between runs.
+    """
+    from mgs_controller.speed_loop import SpeedController
+    from mgs_gearbox.drivetrain import Drivetrain
+    from mgs_motor.drive import Drive
+    from mgs_twin.diagnosis.monitor_node import MonitorNode
+    from mgs_twin.recording.recorder import RecorderNode
+    from mgs_twin.wire import conversions
+
+    _run(step_us, False, 0.1, parameters)            # warm-up: compile / cache loads
+    wall = defaultdict(float)
+    cpu = defaultdict(float)
+
+    span = {}           # process CPU time at the first and the last gearbox step
+
+    def timed(fn, key):
+        def wrapper(*args, **kw):
+            if key == "gearbox step":
+                span.setdefault("first", time.process_time())
+            c0 = time.thread_time()
+            t0 = time.perf_counter()
+            try:
+                return fn(*args, **kw)
+            finally:
+                wall[key] += time.perf_counter() - t0
+                cpu[key] += time.thread_time() - c0
+                if key == "gearbox step":
+                    span["last"] = time.process_time()
+        return wrapper
+
+    patched = [(Drivetrain, "step", "gearbox step"), (Drive, "step", "drive step"),
+               (SpeedController, "step", "controller step"),
+               (MonitorNode, "on_value", "monitor callbacks"),
+               (RecorderNode, "on_message", "recorder callbacks")]
+    saved = [(cls, name, cls.__dict__[name]) for cls, name, _ in patched]
+    ports = dict(conversions.PORTS)
+    try:
+        for cls, name, key in patched:
+            setattr(cls, name, timed(cls.__dict__[name], key))
+        for k, spec in ports.items():
+            conversions.PORTS[k] = dataclasses.replace(spec, encode=timed(spec.encode, "encoding"))
+        rep = _run(step_us, False, duration_s, parameters)
+        cpu_total = span["last"] - span["first"]
+    finally:
+        for cls, name, fn in saved:
+            setattr(cls, name, fn)
+        conversions.PORTS.update(ports)
+    n = round(duration_s * 1e6 / step_us)
+    total = rep.wall_s / n * 1e6
+    ctotal = cpu_total / n * 1e6
+    print(f"{step_us:>6} us  one process, profiled: {total:7.1f} us wall per step (RTF "
+          f"{rep.sim_s / rep.wall_s:.2f}), {ctotal:7.1f} us CPU per step (all threads, first to last step)")
+    print(f"          {'part':<20} {'wall us':>8} {'CPU us':>8} {'CPU %':>6}")
+    for k in ("gearbox step", "drive step", "controller step", "monitor callbacks",
+              "recorder callbacks", "encoding"):
+        print(f"          {k:<20} {wall[k] / n * 1e6:8.1f} {cpu[k] / n * 1e6:8.1f} "
+              f"{100 * cpu[k] / cpu_total:6.1f}")
+    rest_w = total - sum(wall.values()) / n * 1e6
+    rest_c = ctotal - sum(cpu.values()) / n * 1e6
+    print(f"          {'rest (protocol etc.)':<20} {rest_w:8.1f} {rest_c:8.1f} "
+          f"{100 * rest_c / ctotal:6.1f}", flush=True)
 
 
 def main(argv=None) -> int:
@@ -54,15 +148,32 @@ def main(argv=None) -> int:
                     help="exchange steps [us]")
     ap.add_argument("--layouts", nargs="+", choices=sorted(LAYOUTS), default=["process", "processes"])
     ap.add_argument("--repeat", type=int, default=1, help="runs per configuration (median printed)")
+    ap.add_argument("--profile", action="store_true",
+                    help="one profiled one-process run per exchange step instead (see above)")
+    ap.add_argument("--substep-us", type=float, default=None,
+                    help="gearbox RK4 substep override [us] (default: the parameter default, 10)")
     a = ap.parse_args(argv)
+    parameters = None
+    if a.substep_us is not None:
+        parameters = {"gearbox": {"integrator": {"substep": a.substep_us * 1e-6}}}
     for s in a.steps_us:
         if s <= 0 or round(a.duration * 1e6) % s:
             ap.error(f"--steps-us {s}: must be > 0 and divide --duration {a.duration} s")
-    print(f"full twin, default scenario, {a.duration:g} s simulated per run, median of {a.repeat}")
-    print(f"{'step':>8}  {'layout':<24}  {'RTF':>6}  runs")
+    if a.profile:
+        print(f"full twin, default scenario, {a.duration:g} s simulated, one profiled run per step"
+              + (f", gearbox substep {a.substep_us:g} us" if a.substep_us else ""))
+        for step in a.steps_us:
+            print_reference()
+            profile(step, a.duration, parameters)
+        print_reference()
+        return 0
+    print(f"full twin, default scenario, {a.duration:g} s simulated per run, median of {a.repeat}"
+          + (f", gearbox substep {a.substep_us:g} us" if a.substep_us else ""))
+    print(f"{'step':>8}  {'layout':<24}  {'RTF':>6}  {'norm.':>6}  runs")
     for step in a.steps_us:
         for layout in a.layouts:
-            rtf = [measure(step, LAYOUTS[layout], a.duration) for _ in range(a.repeat)]
+            ref = print_reference()
+            rtf = [measure(step, LAYOUTS[layout], a.duration, parameters) for _ in range(a.repeat)]
             med = statistics.median(rtf)
             note = ""
             if (step, layout) in MUST:
@@ -70,8 +181,9 @@ def main(argv=None) -> int:
             elif (step, layout) in TARGET:
                 note = f"  target >= {TARGET[step, layout]}: {'met' if med >= TARGET[step, layout] else 'not met'}"
             name = "one process" if layout == "process" else "one process per node"
-            print(f"{step:>6} us  {name:<24}  {med:6.2f}  {' '.join(f'{r:.2f}' for r in rtf)}{note}",
-                  flush=True)
+            print(f"{step:>6} us  {name:<24}  {med:6.2f}  {ref.norm_rate(med):6.3f}  "
+                  f"{' '.join(f'{r:.2f}' for r in rtf)}{note}", flush=True)
+    print_reference()
     return 0
 
 
