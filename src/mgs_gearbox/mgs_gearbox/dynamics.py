@@ -176,14 +176,25 @@ def _bearing_force_cs(j, xb, yb, c0, s0, BR, RC, RS):
     fx = 0.0
     fy = 0.0
     nr = int(BR[j, B_N])
+    # screening: the roller's approach u RC + v RS - gamma with (u, v) the displacement in
+    # the cage frame costs 2 multiplications instead of 6; it differs from the exact form
+    # below by round-off only (< ~2e-15 (|x_b| + |y_b|)), so a roller screened out by the
+    # 1e-12 margin has d < 0 for certain and every other one is computed exactly as
+    # before: the force is bit-identical, and most rollers (out of contact) cost less
+    u = xb * c0 + yb * s0
+    v = yb * c0 - xb * s0
+    tol = 1e-12 * (abs(xb) + abs(yb))
     for i in range(nr):
-        ci = c0 * RC[j, i] - s0 * RS[j, i]
-        si = s0 * RC[j, i] + c0 * RS[j, i]
-        d = xb * ci + yb * si - gam
-        if d > 0.0:
-            f = kb * d * math.sqrt(d)
-            fx -= f * ci
-            fy -= f * si
+        rc = RC[j, i]
+        rs = RS[j, i]
+        if u * rc + v * rs - gam > -tol:
+            ci = c0 * rc - s0 * rs
+            si = s0 * rc + c0 * rs
+            d = xb * ci + yb * si - gam
+            if d > 0.0:
+                f = kb * d * math.sqrt(d)
+                fx -= f * ci
+                fy -= f * si
     return fx, fy
 
 
