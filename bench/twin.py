@@ -17,7 +17,9 @@ is 100 us.  The machine
 is shared: compare runs made under the same load (farm-bench pairs them).
 Every row also prints the machine reference (bench/_machine.py) measured just
 before its runs and the median normalised by it (scaled to a machine whose
-reference substep takes 1 us).
+reference substep takes 1 us), and, in one process, the CPU real-time factor
+(simulated time over the process's CPU time, see ``measure``) normalised by
+the reference's CPU time: on a loaded machine the figure that travels.
 
 ``--profile`` runs each exchange step once in one process with timers
 around the parts of a step instead (the gearbox's, the drive's and the
@@ -53,10 +55,37 @@ MUST = {(1000, "process"): 2.0, (1000, "processes"): 1.0}   # issue 18
 TARGET = {(200, "process"): 1.0}
 
 
-def measure(step_us: int, processes: bool, duration_s: float, parameters=None) -> float:
-    """Real-time factor [-] of one run of the default scenario."""
-    rep = _run(step_us, processes, duration_s, parameters)
-    return rep.sim_s / rep.wall_s
+def measure(step_us: int, processes: bool, duration_s: float, parameters=None):
+    """(real-time factor, CPU real-time factor) [-] of one run of the default scenario.
+
+    The CPU real-time factor is simulated time over the process's CPU time (every
+    thread) from the end of the first gearbox step to the last: what the run would give with
+    the machine to itself if it were CPU-bound; on a shared machine it moves far
+    less with the load than the wall figure.  None with one process per node (the
+    children's CPU time is not this process's).
+    """
+    from mgs_gearbox.drivetrain import Drivetrain
+    span = {}
+    orig = Drivetrain.__dict__["step"]
+
+    def step(self, *args, **kw):
+        try:
+            return orig(self, *args, **kw)
+        finally:                 # from the end of the first step (compile, cache loads) on
+            now = time.process_time()
+            span.setdefault("first", now)
+            span["last"] = now
+            span["n"] = span.get("n", 0) + 1
+
+    Drivetrain.step = step
+    try:
+        rep = _run(step_us, processes, duration_s, parameters)
+    finally:
+        Drivetrain.step = orig
+    cpu_rtf = None
+    if not processes and span.get("n", 0) > 1:
+        cpu_rtf = (span["n"] - 1) * step_us * 1e-6 / (span["last"] - span["first"])
+    return rep.sim_s / rep.wall_s, cpu_rtf
 
 
 def _run(step_us: int, processes: bool, duration_s: float, parameters=None):
@@ -169,12 +198,19 @@ def main(argv=None) -> int:
         return 0
     print(f"full twin, default scenario, {a.duration:g} s simulated per run, median of {a.repeat}"
           + (f", gearbox substep {a.substep_us:g} us" if a.substep_us else ""))
-    print(f"{'step':>8}  {'layout':<24}  {'RTF':>6}  {'norm.':>6}  runs")
+    print(f"{'step':>8}  {'layout':<24}  {'RTF':>6}  {'norm.':>6}  runs   |  CPU RTF  norm.  runs")
     for step in a.steps_us:
         for layout in a.layouts:
             ref = print_reference()
-            rtf = [measure(step, LAYOUTS[layout], a.duration, parameters) for _ in range(a.repeat)]
+            runs = [measure(step, LAYOUTS[layout], a.duration, parameters) for _ in range(a.repeat)]
+            rtf = [r[0] for r in runs]
             med = statistics.median(rtf)
+            cpu = [r[1] for r in runs if r[1] is not None]
+            cpu_note = ""
+            if cpu:
+                cmed = statistics.median(cpu)
+                cpu_note = (f"  |  {cmed:6.2f}  {cmed * ref.cpu_us:6.3f}  "
+                            f"{' '.join(f'{r:.2f}' for r in cpu)}")
             note = ""
             if (step, layout) in MUST:
                 note = f"  must >= {MUST[step, layout]}: {'met' if med >= MUST[step, layout] else 'NOT met'}"
@@ -182,7 +218,7 @@ def main(argv=None) -> int:
                 note = f"  target >= {TARGET[step, layout]}: {'met' if med >= TARGET[step, layout] else 'not met'}"
             name = "one process" if layout == "process" else "one process per node"
             print(f"{step:>6} us  {name:<24}  {med:6.2f}  {ref.norm_rate(med):6.3f}  "
-                  f"{' '.join(f'{r:.2f}' for r in rtf)}{note}", flush=True)
+                  f"{' '.join(f'{r:.2f}' for r in rtf)}{note}{cpu_note}", flush=True)
     print_reference()
     return 0
 
