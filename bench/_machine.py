@@ -17,8 +17,9 @@ DOF with a square root and a branch, one sin/cos pair), compiled by the same
 numba/LLVM, so it tracks the machine the kernel runs on (clock, cache,
 contention from other jobs) and never the model.  Never edit ``_ref_kernel``:
 a changed reference breaks every recorded normalised figure.  Its cost on
-the 2-core AMD EPYC machine of issue 18 is ~0.17 µs a reference substep
-(depending on the load).
+the 2-core AMD EPYC machine of issue 18: 0.172-0.18 µs a reference substep
+in CPU time at load averages 10-17; the wall median was the same when the
+process had a core to itself and moved 0.18-0.98 µs under that load.
 
 Normalised figures are scaled to a machine whose reference is 1 µs:
 a time [s] is divided by the reference (``norm_time``: times in reference

@@ -64,7 +64,9 @@ idx   name        meaning                                                 unit
 * Bearings: Harsha 2005 (physics.md) with cage angle r/(R + r) theta_shaft,
   theta_shaft = theta_p for bearings 1, 2 and -theta_g for bearings 3, 4 (the
   gear shaft turns clockwise); the roller directions are rotated by one
-  cos/sin pair per bearing.
+  cos/sin pair per bearing (one per shaft when both bearings' cage ratios are
+  equal), and rollers whose approach cannot be positive are screened out
+  cheaply (``_bearing_force_cs``; bit-identical to visiting every roller).
 * Motor Jeffcott (Eq. 22) with linear supports k_support at m1, m3, the UMP
   force (input) on the rotor centre, unbalance from its eccentricity; gravity
   is applied to its masses too (Eq. 22 omits it; it only adds a static sag).
