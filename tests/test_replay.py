@@ -232,7 +232,6 @@ def test_offset_duration_loop(live, domain_id):
 
 
 def test_pause_play_next_resume_services(live, domain_id):
-    from std_srvs.srv import Trigger
 
     rep, scenario, bag_dir = live
     stamps = [m.log_time_ns for m in read_messages(bag_dir, topics=[STATE])]
@@ -240,22 +239,16 @@ def test_pause_play_next_resume_services(live, domain_id):
     try:
         th, out = _play_in_thread(bag_dir, PlayOptions(rate=10.0, topics=[STATE], start_paused=True,
                                                        wait_for_subscribers_s=10.0), domain_id)
-        clients = {n: sink.node.create_client(Trigger, f"/mgs_player/{n}")
-                   for n in ("is_paused", "play_next", "resume", "pause")}
+        call, _ = _seek_client(sink)
 
-        def call(name):
-            assert clients[name].wait_for_service(timeout_sec=10)
-            fut = clients[name].call_async(Trigger.Request())
-            assert sink.spin_until(fut.done, 10)
-            return fut.result()
-
-        assert call("is_paused").success
+        assert call("is_paused")
         for _ in range(3):
-            assert call("play_next").success
+            assert call("play_next")
         sink.spin_until(lambda: len(sink.got[STATE]) >= 3, 5)
         sink.spin_until(lambda: False, 0.3)              # paused: nothing more comes
         assert [decode_stamp(b) for _, b in sink.got[STATE]] == stamps[:3]
-        assert call("resume").success and not call("is_paused").success
+        call("resume")
+        assert not call("is_paused")
         assert sink.spin_until(lambda: len(sink.got[STATE]) == len(stamps), 20)
         th.join(5)
     finally:
@@ -338,18 +331,22 @@ def test_clock_before_every_message(live, domain_id):
 
 
 def _seek_client(sink):
-    from mgs_interfaces.srv import Seek
-    from std_srvs.srv import Trigger
+    """rclpy clients of the player's services with rosbag2's own types: ``call(name)``
+    -> the answer's one field (``paused``, ``success``) or None; ``seek(t_ns)``."""
+    from rosbag2_interfaces import srv as rb2
 
-    clients = {n: sink.node.create_client(Trigger, f"/mgs_player/{n}")
-               for n in ("is_paused", "play_next", "resume", "pause")}
-    seek_client = sink.node.create_client(Seek, "/mgs_player/seek")
+    types = {"is_paused": rb2.IsPaused, "play_next": rb2.PlayNext, "resume": rb2.Resume,
+             "pause": rb2.Pause}
+    clients = {n: sink.node.create_client(t, f"/mgs_player/{n}") for n, t in types.items()}
+    seek_client = sink.node.create_client(rb2.Seek, "/mgs_player/seek")
+    Seek = rb2.Seek
 
     def call(name):
         assert clients[name].wait_for_service(timeout_sec=10)
-        fut = clients[name].call_async(Trigger.Request())
+        fut = clients[name].call_async(types[name].Request())
         assert sink.spin_until(fut.done, 10)
-        return fut.result()
+        res = fut.result()
+        return res.paused if name == "is_paused" else getattr(res, "success", None)
 
     def seek(t_ns):
         assert seek_client.wait_for_service(timeout_sec=10)
@@ -377,11 +374,11 @@ def test_seek_while_paused_then_play_next(live, domain_id):
 
         def next_stamp():
             n = len(sink.got[STATE])
-            assert call("play_next").success
+            assert call("play_next")
             assert sink.spin_until(lambda: len(sink.got[STATE]) == n + 1, 5)
             return decode_stamp(sink.got[STATE][-1][1])
 
-        assert call("is_paused").success
+        assert call("is_paused")
         assert seek(450_400_000)                                 # between two messages
         assert sink.spin_until(lambda: 450_400_000 in sink.clock, 5)   # /clock jumped, paused
         assert next_stamp() == 451_000_000                       # the first at or after
@@ -393,10 +390,10 @@ def test_seek_while_paused_then_play_next(live, domain_id):
         assert next_stamp() == 201_000_000                       # ... and nothing changed
         assert seek(300_000_000)                                 # exactly on a message
         assert next_stamp() == 300_000_000
-        assert call("is_paused").success                         # still paused
+        assert call("is_paused")                         # still paused
         sink.spin_until(lambda: False, 0.3)
         assert len(sink.got[STATE]) == 5                         # nothing played by itself
-        assert call("resume").success
+        call("resume")
         assert sink.spin_until(lambda: not th.is_alive(), 20)
         sink.spin_until(lambda: False, 0.2)
     finally:

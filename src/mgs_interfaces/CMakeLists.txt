@@ -12,6 +12,8 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/DrivetrainState.msg"
   "msg/VibrationFrame.msg"
   "msg/ConditionIndicators.msg"
+  "msg/Indicator.msg"
+  "msg/IndicatorArray.msg"
   "msg/ScenarioEvent.msg"
   "msg/LockstepGrant.msg"
   "msg/LockstepProgress.msg"

@@ -133,8 +133,12 @@ def run_twin(scenario: Scenario, *, bag_dir: Optional[Path] = None, record: bool
              parameters: Optional[Dict[str, Dict[str, Any]]] = None,
              topics: Optional[List[str]] = None,
              exclude_topics: Optional[List[str]] = None,
-             rcl_args: Optional[List[str]] = None) -> RunReport:
+             rcl_args: Optional[List[str]] = None,
+             recorder_options: Optional[Dict[str, Any]] = None) -> RunReport:
     """Run the twin over ROS 2 with recorder and monitor; print progress via ``log``.
+
+    ``recorder_options``: the bag writer's options beside ``compression`` (split size
+    and duration, rosbag2 compression: :mod:`mgs_twin.recording.options`).
 
     ``topics`` / ``exclude_topics``: record only these / all but these
     (:func:`select_recorded_topics`; checked before any node starts).  The
@@ -161,11 +165,11 @@ def run_twin(scenario: Scenario, *, bag_dir: Optional[Path] = None, record: bool
         return _run_twin(scenario, bag_dir=bag_dir, record=record, processes=processes, rate=rate,
                          domain_id=domain_id, compression=compression, log=log, timeout_s=timeout_s,
                          parameters=parameters, topics=topics, exclude_topics=exclude_topics,
-                         rcl_args=rcl_args)
+                         rcl_args=rcl_args, recorder_options=recorder_options)
 
 
 def _run_twin(scenario: Scenario, *, bag_dir, record, processes, rate, domain_id, compression, log,
-              timeout_s, parameters, topics, exclude_topics, rcl_args) -> RunReport:
+              timeout_s, parameters, topics, exclude_topics, rcl_args, recorder_options=None) -> RunReport:
     from .guard import interrupt
     from mgs_twin.lockstep.protocol import DEFAULT_WINDOW_STEPS
     from mgs_twin.diagnosis.monitor_node import MonitorNode
@@ -209,7 +213,7 @@ def _run_twin(scenario: Scenario, *, bag_dir, record, processes, rate, domain_id
         if record:
             made["recorder"] = RecorderNode(bag_dir, rec_listen, metadata=metadata, context=ctx,
                                             dt_ns=scenario.step_ns, compression=compression,
-                                            topics=selected)
+                                            topics=selected, **(recorder_options or {}))
             nodes.append(made["recorder"])
         return nodes
 

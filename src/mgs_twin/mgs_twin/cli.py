@@ -66,13 +66,20 @@ def _parser() -> argparse.ArgumentParser:
                    help="speed loop (torque: the drive follows the scenario's torque_nm)")
     r.add_argument("--params", type=Path, metavar="FILE",
                    help="parameter set: ROS parameter YAML overriding the models' defaults")
-    r.add_argument("--bag", type=Path, metavar="DIR", help="bag folder (default: a new folder in bags/)")
+    r.add_argument("--bag", "-o", "--output", type=Path, metavar="DIR", dest="bag",
+                   help="bag folder (ros2 bag record -o; default: a new folder in bags/)")
     r.add_argument("--no-bag", action="store_true", help="do not record")
     r.add_argument("--topics", nargs="+", metavar="T",
                    help="record only these topics (ros2 bag record --topics; default: all the twin publishes)")
     r.add_argument("--exclude-topics", "--exclude", nargs="+", metavar="T", dest="exclude",
                    help="record all but these topics (ros2 bag record --exclude-topics)")
-    r.add_argument("--compression", choices=("none", "zstd", "lz4"), default="none")
+    r.add_argument("--compression", choices=("none", "zstd", "lz4"), default="none",
+                   help="MCAP chunk compression (rosbag2's mcap storage presets: zstd_fast, zstd_small; "
+                   "default none)")
+    from mgs_twin.recording.options import add_record_options
+    from mgs_twin.viewer.cli import add_foxglove_option
+    add_record_options(r)
+    add_foxglove_option(r)
     r.add_argument("--processes", action="store_true", help="one process per node")
     r.add_argument("--rate", type=float, metavar="X", help="pace to the wall clock times X (default: as fast as possible)")
     r.add_argument("--domain", type=_domain, metavar="N", help="ROS domain id 0-232 (default: ROS_DOMAIN_ID)")
@@ -114,6 +121,15 @@ def _parser() -> argparse.ArgumentParser:
     rp.add_argument("--clock-topics-all", action="store_true",
                     help="publish /clock before every message, stamped with its log time")
     rp.add_argument("--topics", nargs="+", metavar="T", help="only these topics")
+    rp.add_argument("-e", "--regex", metavar="RE",
+                    help="also the topics whose whole name matches RE (ros2 bag play --regex)")
+    rp.add_argument("-x", "--exclude-regex", metavar="RE",
+                    help="not the topics whose whole name matches RE")
+    rp.add_argument("--exclude-topics", nargs="+", metavar="T", help="not these topics")
+    rp.add_argument("-d", "--delay", type=float, default=0.0, metavar="S",
+                    help="sleep S s (wall) before playing, each loop (default 0)")
+    rp.add_argument("--qos-profile-overrides-path", type=Path, metavar="FILE",
+                    help="YAML topic -> QoS profile to publish with (rosbag2's format)")
     rp.add_argument("-m", "--remap", nargs="+", metavar="OLD:=NEW",
                     help="publish topic OLD under the name NEW")
     rp.add_argument("-l", "--loop", action="store_true", help="play again from the start at the end")
@@ -121,14 +137,16 @@ def _parser() -> argparse.ArgumentParser:
     rp.add_argument("--playback-duration", type=float, metavar="S", help="play S s of bag time")
     rp.add_argument("--playback-until-sec", "--playback-until", type=float, metavar="S",
                     dest="playback_until", help="stop at bag time S [s]")
-    rp.add_argument("--start-paused", action="store_true",
-                    help="start paused (services ~/resume, ~/play_next of /mgs_player)")
+    rp.add_argument("-p", "--start-paused", action="store_true",
+                    help="start paused (rosbag2_interfaces services ~/resume, ~/play_next, "
+                    "~/burst, ... of /mgs_player)")
     rp.add_argument("--wait-for-subscribers", type=float, default=0.0, metavar="S",
                     help="wait up to S s for a subscriber on every played topic")
     rp.add_argument("--wait-for-all-acked", type=float, default=10.0, metavar="S",
                     help="at the end, wait up to S s until every reliable subscriber has "
                     "acknowledged every message (default 10; 0: do not wait)")
     rp.add_argument("--domain", type=_domain, metavar="N", help="ROS domain id 0-232 (default: ROS_DOMAIN_ID)")
+    add_foxglove_option(rp)
 
     rr = sub.add_parser("rerun", help="re-run a bag's stored scenario (batch) and compare with it")
     rr.add_argument("bag", type=Path)
@@ -174,14 +192,20 @@ def _run(a) -> int:
         os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = (a.discovery or "localhost").upper()
     from .guard.domain_lock import DomainInUseError
     try:
-        rep = run_twin(scenario, bag_dir=a.bag, record=not a.no_bag, processes=a.processes, rate=a.rate,
-                       domain_id=a.domain, compression=a.compression, parameters=parameters,
-                       topics=a.topics, exclude_topics=a.exclude, rcl_args=a.ros_args.rcl_args() or None)
+        from mgs_twin.recording.options import record_options
+        rec = record_options(a)          # -s, -b, -d, -e, -x, --compression-*: named when wrong
+        from mgs_twin.viewer.cli import foxglove_bridge
+        with foxglove_bridge(a.foxglove, a.domain):
+            rep = run_twin(scenario, bag_dir=a.bag, record=not a.no_bag, processes=a.processes, rate=a.rate,
+                           domain_id=a.domain, compression=rec.chunk_compression, parameters=parameters,
+                           topics=rec.topics, exclude_topics=rec.exclude_topics,
+                           rcl_args=a.ros_args.rcl_args() or None, recorder_options=rec.recorder_options)
     except (FileExistsError, NotADirectoryError, ValueError, BagError, DomainInUseError) as exc:
         print(f"mgs run: {exc}", file=sys.stderr)
         return 2
-    except OSError as exc:          # e.g. a bag folder that cannot be created
-        print(f"mgs run: {exc.filename or ''}: {exc.strerror or exc}", file=sys.stderr)
+    except OSError as exc:          # e.g. a bag folder that cannot be created, a --foxglove port in use
+        print(f"mgs run: {exc.filename or ''}: {exc.strerror or exc}" if exc.filename else f"mgs run: {exc}",
+              file=sys.stderr)
         return 2
     print()
     status = "completed" if rep.ok else "FAILED"
@@ -342,9 +366,10 @@ def _dispatch(a) -> int:
                          t_to=a.t_to, rig=a.rig)
             return 0
         if a.verb == "bag" and a.bag_verb == "info":
-            from .bag import format_info, info
+            from .bag import format_info, format_metadata_check, info
             bag = info(a.bag)
             print(format_info(bag))
+            print(format_metadata_check(bag))
             stored = bag.mgs_twin or {}
             if stored:
                 print(f"Software version:  {stored.get('software_version', 'unknown')}")
@@ -357,13 +382,28 @@ def _dispatch(a) -> int:
             return 0
         if a.verb == "replay":
             from mgs_twin.recording.replay import PlayOptions, format_report, replay_bag
+            from mgs_twin.bag.qos_overrides import load_qos_overrides
+            overrides = (load_qos_overrides(a.qos_profile_overrides_path)
+                         if a.qos_profile_overrides_path is not None else None)
             opts = PlayOptions(rate=a.rate, clock_hz=a.clock, clock_each_message=a.clock_topics_all,
-                               topics=a.topics, remap=a.remap, loop=a.loop,
+                               topics=a.topics, remap=a.remap, loop=a.loop, regex=a.regex,
+                               exclude_regex=a.exclude_regex, exclude_topics=a.exclude_topics,
+                               delay_s=a.delay, qos_overrides=overrides,
                                start_offset_s=a.start_offset, playback_duration_s=a.playback_duration,
                                playback_until_s=a.playback_until, start_paused=a.start_paused,
                                wait_for_subscribers_s=a.wait_for_subscribers,
                                wait_for_all_acked_s=a.wait_for_all_acked)
-            played = replay_bag(a.bag, opts, domain_id=a.domain)
+            from mgs_twin.viewer.cli import foxglove_bridge
+            try:
+                viewer = foxglove_bridge(a.foxglove, a.domain)
+                viewer.__enter__()
+            except OSError as exc:                  # a --foxglove port in use
+                print(f"mgs replay: {exc}", file=sys.stderr)
+                return 2
+            try:
+                played = replay_bag(a.bag, opts, domain_id=a.domain)
+            finally:
+                viewer.__exit__(None, None, None)
             print(format_report(played), flush=True)
             return 1 if played.unconfirmed else 0
         if a.verb == "rerun":

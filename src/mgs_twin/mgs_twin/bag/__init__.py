@@ -7,6 +7,7 @@ BagWriter(bag_dir, *, compression="none", flush_interval_s=0.5, ...)
     log_time_ns, publish_time_ns=None)``, ``write_metadata(name, data)``,
     ``flush()``, ``close() -> BagInfo``, ``counts``.
 info(bag_dir) -> BagInfo ; check_metadata(BagInfo) -> list[str] ; format_info(BagInfo) -> str
+format_metadata_check(BagInfo) -> str   (what ``mgs bag info`` prints about metadata.yaml)
 read_messages(bag_dir, topics=None) -> Iterator[BagMessage]
 decode_messages(bag_dir, topics=None) -> Iterator[(BagMessage, object)]
 deserialize(type_name, data, schema_text=None) -> object
@@ -34,6 +35,7 @@ from .info import (
     TopicInfo,
     check_metadata,
     format_info,
+    format_metadata_check,
     info,
 )
 from .metadata import QosProfileSpec, read_metadata_yaml
@@ -51,6 +53,6 @@ __all__ = [
     "FileInfo", "MGS_METADATA_NAME", "MessageSchema", "NotABagError", "QosProfileSpec",
     "ROSBAG2_METADATA_NAME", "RecoveryReport", "TopicError", "TopicInfo", "UnknownTypeError",
     "WriterOptions", "bag_files", "check_metadata", "decode_messages", "deserialize",
-    "format_info", "has_summary", "info", "load_schema", "message_class", "read_messages",
+    "format_info", "format_metadata_check", "has_summary", "info", "load_schema", "message_class", "read_messages",
     "read_metadata_yaml", "recover",
 ]

@@ -147,7 +147,7 @@ def _file_info(path: Path, rel: str) -> tuple[FileInfo, list[TopicInfo], dict[st
 
 
 def info(bag_dir: str | Path, *, strict: bool = True) -> BagInfo:
-    """Summarize a bag folder from its MCAP summaries.
+    """Summarize a bag folder from its MCAP summaries (a sqlite3 bag: :mod:`.db3`).
 
     ``strict=False`` lists the files without ``metadata.yaml`` when that cannot
     be read (see :func:`.reader.bag_files`).
@@ -160,6 +160,9 @@ def info(bag_dir: str | Path, *, strict: bool = True) -> BagInfo:
         A file is truncated (no summary: use ``mgs bag recover``) or unreadable.
     """
     root = Path(bag_dir)
+    from .db3 import is_sqlite3_bag, sqlite3_info
+    if is_sqlite3_bag(root):          # an older rosbag2's .db3 bag (read with rosbags)
+        return sqlite3_info(root)
     files: list[FileInfo] = []
     topics: dict[str, TopicInfo] = {}
     metadata: dict[str, dict[str, str]] = {}
@@ -219,12 +222,28 @@ def check_metadata(bag: BagInfo) -> list[str]:
     return problems
 
 
+def format_metadata_check(bag: BagInfo) -> str:
+    """``mgs bag info``'s verdict on ``metadata.yaml`` against the files
+    (:func:`check_metadata`): one line when they agree, else one line per difference
+    and what to do about it."""
+    try:
+        problems = check_metadata(bag)
+    except CorruptBagError as exc:
+        problems = [str(exc)]
+    if not problems:
+        return f"{METADATA_FILENAME}:     agrees with the files"
+    lines = [f"{METADATA_FILENAME}:     DISAGREES with the files ({len(problems)}); the counts above "
+             f"are the files'; `mgs bag recover {bag.path}` rewrites it"]
+    lines += [f"  {p}" for p in problems]
+    return "\n".join(lines)
+
+
 def format_info(bag: BagInfo) -> str:
     """Human-readable summary, in the spirit of ``ros2 bag info``."""
     lines = [
         f"Files:             {', '.join(f.path for f in bag.files)}",
         f"Bag size:          {sum(f.size_bytes for f in bag.files)} B",
-        "Storage id:        mcap",
+        f"Storage id:        {'sqlite3' if any(f.path.endswith('.db3') for f in bag.files) else 'mcap'}",
         f"Compression:       {', '.join(sorted({f.compression for f in bag.files}))}",
         f"Duration:          {bag.duration_ns / 1e9:.9f} s",
         f"Start:             {bag.start_ns} ns",

@@ -242,8 +242,12 @@ def _qos_list(text: str) -> Any:
         return []
 
 
-def build_metadata(topics: Sequence[TopicEntry], files: Sequence[FileEntry]) -> dict[str, Any]:
+def build_metadata(topics: Sequence[TopicEntry], files: Sequence[FileEntry], *,
+                   compression_mode: str = "none", compression_format: str = "") -> dict[str, Any]:
     """The ``rosbag2_bagfile_information`` mapping (module docstring).
+
+    ``compression_mode`` none | file | message and ``compression_format`` (zstd):
+    rosbag2's compression, stored as rosbag2 does (``FILE``, ``MESSAGE``; "" for none).
 
     The bag's starting time is the earliest file start among files with
     messages; duration = latest end - start [ns] (0 for an empty bag).
@@ -270,8 +274,8 @@ def build_metadata(topics: Sequence[TopicEntry], files: Sequence[FileEntry]) -> 
             }
             for t in topics
         ],
-        "compression_format": "",
-        "compression_mode": "",
+        "compression_format": compression_format if compression_mode != "none" else "",
+        "compression_mode": compression_mode.upper() if compression_mode != "none" else "",
         "relative_file_paths": [f.path for f in files],
         "files": [
             {
@@ -336,7 +340,8 @@ def read_metadata_yaml(bag_dir: str | Path) -> dict[str, Any]:
     info = doc["rosbag2_bagfile_information"]
     if not isinstance(info, dict):
         raise CorruptBagError(path, "'rosbag2_bagfile_information' is not a mapping")
-    if info.get("storage_identifier") != "mcap":
+    if info.get("storage_identifier") not in ("mcap", "sqlite3"):     # sqlite3: bag/db3.py
         raise CorruptBagError(
-            path, f"storage_identifier={info.get('storage_identifier')!r}; only 'mcap' is supported")
+            path, f"storage_identifier={info.get('storage_identifier')!r}; only 'mcap' and 'sqlite3' "
+                  f"are supported")
     return info

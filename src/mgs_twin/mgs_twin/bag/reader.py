@@ -139,7 +139,7 @@ def _file_messages(path: Path, topics: Iterable[str] | None,
 
 def read_messages(bag_dir: str | Path, topics: Iterable[str] | None = None,
                   start_ns: int | None = None) -> Iterator[BagMessage]:
-    """Messages of a bag in log-time order across its split files.
+    """Messages of a bag in log-time order across its split files (MCAP, or sqlite3: :mod:`.db3`).
 
     Parameters
     ----------
@@ -161,8 +161,25 @@ def read_messages(bag_dir: str | Path, topics: Iterable[str] | None = None,
     NotABagError, CorruptBagError
     """
     wanted = None if topics is None else tuple(topics)
+    from .db3 import is_sqlite3_bag, sqlite3_messages
+    if is_sqlite3_bag(bag_dir):       # an older rosbag2's .db3 bag (read with rosbags)
+        yield from sqlite3_messages(bag_dir, wanted, start_ns)
+        return
     streams = [_file_messages(p, wanted, start_ns) for p in bag_files(bag_dir)]
-    yield from heapq.merge(*streams, key=lambda m: m.log_time_ns)
+    merged = heapq.merge(*streams, key=lambda m: m.log_time_ns)
+    from .db3 import message_compression
+    if message_compression(bag_dir) is None:
+        yield from merged
+        return
+    import zstandard            # rosbag2 --compression-mode message: each message's bytes
+    unzip = zstandard.ZstdDecompressor()
+    for m in merged:
+        try:
+            data = unzip.decompress(m.data)
+        except ZstdError as exc:
+            raise CorruptBagError(Path(bag_dir), f"{m.topic}: a message does not decompress "
+                                  f"(compression_mode MESSAGE): {exc}") from None
+        yield m._replace(data=data)
 
 
 _dynamic_cache: dict[tuple[str, str], Any] = {}

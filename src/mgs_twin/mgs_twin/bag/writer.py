@@ -134,6 +134,10 @@ class WriterOptions:
         "unit": "ns (log time)", "source": "rosbag2 --max-bag-duration"})
     chunk_size_bytes: int = field(default=1 << 20, metadata={
         "unit": "B", "source": "mcap Writer default chunk size (1 MiB)"})
+    compression_mode: str = field(default="none", metadata={
+        "unit": "-", "source": "rosbag2 --compression-mode none | file | message"})
+    compression_format: str = field(default="", metadata={
+        "unit": "-", "source": "rosbag2 --compression-format (zstd, its one compressor)"})
 
     def __post_init__(self) -> None:
         if self.compression not in _COMPRESSION:
@@ -151,6 +155,14 @@ class WriterOptions:
         if self.split_duration_ns is not None and not 1 <= self.split_duration_ns <= 2**62:
             raise ValueError(f"split_duration_ns={self.split_duration_ns!r} is out of range; "
                              "allowed: None or integer in [1, 2**62] ns")
+        if self.compression_mode not in ("none", "file", "message"):
+            raise ValueError(f"compression_mode={self.compression_mode!r} is not allowed; "
+                             "allowed: none, file, message")
+        if (self.compression_mode == "none") != (self.compression_format == ""):
+            raise ValueError(f"compression_mode={self.compression_mode!r} with compression_format="
+                             f"{self.compression_format!r}: a mode needs the format zstd, none needs none")
+        if self.compression_format not in ("", "zstd"):
+            raise ValueError(f"compression_format={self.compression_format!r} is not allowed; allowed: zstd")
         if not 1024 <= self.chunk_size_bytes <= 1 << 30:
             raise ValueError(f"chunk_size_bytes={self.chunk_size_bytes!r} is out of range; "
                              "allowed: integer in [1024, 2**30] B")
@@ -200,6 +212,13 @@ class BagWriter:
         current file's first log time [ns].
     chunk_size_bytes : int
         End a chunk when its uncompressed size exceeds this [B].
+    compression_mode, compression_format : str
+        rosbag2's compression (``ros2 bag record --compression-mode file|message
+        --compression-format zstd``): ``message`` stores each message's bytes zstd-
+        compressed (level 1, rosbag2_compression_zstd's default), ``file`` compresses
+        each file once it is closed into ``<file>.mcap.zstd`` (the open file stays
+        plain, so a killed writer leaves it recoverable); ``metadata.yaml`` says
+        which (``compression_mode: FILE | MESSAGE``), as rosbag2 writes it.
 
     Notes
     -----
@@ -226,9 +245,15 @@ class BagWriter:
     def __init__(self, bag_dir: str | Path, *, compression: str = "none",
                  flush_interval_s: float = 0.5, flush_every_messages: int | None = None,
                  split_size_bytes: int | None = None, split_duration_ns: int | None = None,
-                 chunk_size_bytes: int = 1 << 20) -> None:
+                 chunk_size_bytes: int = 1 << 20, compression_mode: str = "none",
+                 compression_format: str = "") -> None:
         self.options = WriterOptions(compression, flush_interval_s, flush_every_messages,
-                                     split_size_bytes, split_duration_ns, chunk_size_bytes)
+                                     split_size_bytes, split_duration_ns, chunk_size_bytes,
+                                     compression_mode, compression_format)
+        self._zstd = None
+        if compression_mode == "message":
+            import zstandard
+            self._zstd = zstandard.ZstdCompressor(level=1)
         self.path = Path(bag_dir)
         self._name = self.path.name
         if self.path.exists():
@@ -358,6 +383,8 @@ class BagWriter:
         if not (0 <= log_time < 2**64 and 0 <= pub_time < 2**64):
             raise ValueError(f"log_time_ns={log_time}, publish_time_ns={pub_time} out of range; "
                              "allowed: integers in [0, 2**64) ns")
+        if self._zstd is not None:
+            data = self._zstd.compress(bytes(data))
         current = self._files[-1]
         if current.message_count and self._should_split(current, log_time, len(data)):
             self._guard(self._roll)
@@ -539,6 +566,23 @@ class BagWriter:
         self._stream.flush()
         os.fsync(self._stream.fileno())
         self._stream.close()
+        if self.options.compression_mode == "file":
+            self._compress_file(self._files[-1])
+
+    def _compress_file(self, entry: FileEntry) -> None:
+        """rosbag2's file compression: ``<file>`` -> ``<file>.zstd`` (written, fsync-ed,
+        then the plain file removed), the entry renamed."""
+        import zstandard
+
+        src = self.path / entry.path
+        dst = src.with_name(src.name + ".zstd")
+        with open(src, "rb") as fin, open(dst, "xb") as fout:
+            zstandard.ZstdCompressor(level=1).copy_stream(fin, fout)
+            fout.flush()
+            os.fsync(fout.fileno())
+        src.unlink()
+        _fsync_dir(self.path)
+        entry.path = dst.name
 
     def _roll(self) -> None:
         self._finish_file()
@@ -547,5 +591,6 @@ class BagWriter:
     def _metadata(self) -> dict:
         topics = [TopicEntry(t.name, t.schema.type_name, t.qos_yaml, t.schema.type_hash, t.count)
                   for t in self._topics.values()]
-        return build_metadata(topics, self._files)
+        return build_metadata(topics, self._files, compression_mode=self.options.compression_mode,
+                              compression_format=self.options.compression_format)
 

@@ -44,6 +44,8 @@ def add_live_parsers(sub) -> None:
                     help="lag behind the rig reported as WARN [s] (4x: ERROR)")
     lv.add_argument("--rig-timeout", type=float, metavar="S", default=5.0,
                     help="silence of the rig's shaft or brake signal that ends the run as failed [s]")
+    from mgs_twin.viewer.cli import add_foxglove_option
+    add_foxglove_option(lv)                 # --foxglove [PORT] (issue 16)
 
     em = sub.add_parser("rig-emulator", help="publish an emulated rig (the twin's physics with a hidden crack)")
     em.add_argument("--crack", type=float, default=0.0, metavar="RATIO", help="hidden pinion crack depth ratio")
@@ -85,9 +87,12 @@ def main_live(a) -> int:
         config = load_rig_config(a.rig)
         if not a.duration >= 0:
             raise RigConfigError(f"--duration must be >= 0, got {a.duration}")
-        rep = run_live(config, bag_dir=a.bag, record=not a.no_bag, duration_s=a.duration,
-                       domain_id=a.domain, wait_s=a.wait, lag_warn_s=a.lag_warn, rig_timeout_s=a.rig_timeout)
-    except (RigConfigError, LiveError, FileExistsError, DomainInUseError) as exc:
+        from mgs_twin.viewer.cli import foxglove_bridge
+        with foxglove_bridge(a.foxglove, a.domain):
+            rep = run_live(config, bag_dir=a.bag, record=not a.no_bag, duration_s=a.duration,
+                           domain_id=a.domain, wait_s=a.wait, lag_warn_s=a.lag_warn,
+                           rig_timeout_s=a.rig_timeout)
+    except (RigConfigError, LiveError, FileExistsError, DomainInUseError, OSError) as exc:
         print(f"mgs live: {exc}", file=sys.stderr)
         return 2
     print(rep.summary())

@@ -61,12 +61,16 @@ class RecorderNode(ListenerNode):
                  namespace: str = "mgs", context=None, window_steps: int = DEFAULT_WINDOW_STEPS,
                  dt_ns: int = 1_000_000, compression: str = "none", flush_interval_s: float = 0.5,
                  record_topics: Mapping[str, str] = (), split_size_bytes: Optional[int] = None,
-                 split_duration_ns: Optional[int] = None, topics: Optional[Iterable[str]] = None):
+                 split_duration_ns: Optional[int] = None, topics: Optional[Iterable[str]] = None,
+                 **writer_options):
+        # writer_options: BagWriter's other options (compression_mode, compression_format:
+        # mgs_twin.recording.options, ros2 bag record's names)
         super().__init__("recorder", ports, namespace=namespace, context=context,
                          window_steps=window_steps, dt_ns=dt_ns)
         self.bag_dir = Path(bag_dir)
         self.writer = BagWriter(self.bag_dir, compression=compression, flush_interval_s=flush_interval_s,
-                                split_size_bytes=split_size_bytes, split_duration_ns=split_duration_ns)
+                                split_size_bytes=split_size_bytes, split_duration_ns=split_duration_ns,
+                                **writer_options)
         self.info = None
         ns = "/" + namespace.strip("/")
         chosen = None if topics is None else set(topics)

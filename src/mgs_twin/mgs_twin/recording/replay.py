@@ -10,6 +10,12 @@ twin brings its own, matching the ``ros2 bag play`` options that matter here:
 ``--clock-topics-all``      publish ``/clock`` before every message, stamped
                             with its log time (exact simulated time)
 ``--topics T ...``          only these topics
+``-e/--regex RE``           also the topics whose whole name matches RE
+``-x/--exclude-regex RE``   not the topics whose whole name matches RE
+``--exclude-topics T ...``  not these topics (rosbag2's filter: bag/filters.py)
+``-d/--delay S``            sleep S s (wall) before playing, each loop
+``--qos-profile-overrides-path FILE``  publish with these QoS profiles
+                            (rosbag2's format: bag/qos_overrides.py)
 ``--remap OLD:=NEW ...``    publish the bag's topic OLD under the name NEW
 (``-m``)                    (also the player's ``/clock``); a spec that is not
                             ``OLD:=NEW``, an OLD that is not played or two
@@ -21,7 +27,7 @@ twin brings its own, matching the ``ros2 bag play`` options that matter here:
 ``--playback-until-sec S``  stop at bag time S (a timestamp, as ros2 bag play's;
                             for the twin's bags: the simulated time); with
                             ``--playback-duration``, the earlier end holds
-``--start-paused``          start paused (resume or step with the services)
+``-p/--start-paused``       start paused (resume or step with the services)
 ``--wait-for-all-acked S``  at the end, wait up to S s (wall, default 10; 0:
                             do not wait) until every reliable subscriber has
                             acknowledged every message, before the publishers
@@ -44,18 +50,38 @@ offered (reliability, durability; history keep-all when reliable, so a slow
 reader never loses a message: ``_lossless``).  A topic whose type is
 not installed cannot be published and is skipped with a warning naming it.
 
-Playback control without a keyboard, as ``ros2 bag play``'s services but with
-``std_srvs/srv/Trigger`` (``rosbag2_interfaces`` is not in the wheels), under
-the player node (default ``/mgs_player``): ``~/pause``, ``~/resume``,
-``~/toggle_paused``, ``~/play_next`` (publish the next message now, when
-paused; ``success`` says whether there was one) and ``~/is_paused``; the rate
-is the node parameter ``rate`` (settable at run time).
+Playback control without a keyboard: the services of rosbag2's Jazzy player,
+with its own types (``rosbag2_interfaces``, vendored from ros2/rosbag2 0.26.5 in
+``src/rosbag2_interfaces`` and built by ``scripts/setup.sh``), under the player
+node (default ``/mgs_player``), so a client written for ``ros2 bag play`` works:
 
-``~/seek`` (``mgs_interfaces/srv/Seek``: request ``builtin_interfaces/Time
-time``, response ``bool success``, the fields of rosbag2's Seek) jumps to a
-bag time, as rosbag2's player does: a time before the start (the start offset
-included) goes to the start, a time past the end of the playback answers
-``success: false`` and changes nothing; otherwise playback continues with the
+=================  =======================  =========================================
+``~/pause``        ``srv/Pause``            pause (the clock stops)
+``~/resume``       ``srv/Resume``           resume at the current rate
+``~/toggle_paused`` ``srv/TogglePaused``    pause or resume
+``~/is_paused``    ``srv/IsPaused``         ``paused``
+``~/get_rate``     ``srv/GetRate``          ``rate``
+``~/set_rate``     ``srv/SetRate``          ``rate`` > 0 -> ``success`` (else false, unchanged)
+``~/play_next``    ``srv/PlayNext``         when paused, publish the next message now
+                                            (``success``: whether one was published)
+``~/burst``        ``srv/Burst``            when paused, publish ``num_messages`` at once
+                                            (0: the rest of the playback);
+                                            ``actually_burst``; 0 when playing
+``~/seek``         ``srv/Seek``             jump to bag time ``time`` (below)
+``~/stop``         ``srv/Stop``             end the playback
+``~/play``         ``srv/Play``             start a playback: ``success`` false while
+                                            one runs (rosbag2's answer), which with
+                                            ``mgs replay`` is always (it exits at the
+                                            end, as ``ros2 bag play`` does)
+=================  =======================  =========================================
+
+The rate is also the node parameter ``rate`` (settable at run time).
+
+``~/seek`` (request ``builtin_interfaces/Time time``, response ``bool success``)
+jumps to a bag time, as rosbag2's player does: a time before the start (the
+start offset included) goes to the start; a time past the end of the playback
+answers ``success: false`` and changes nothing (rosbag2 Jazzy answers true and
+ends the playback); otherwise playback continues with the
 first message logged at or after the time (forwards or backwards), paused or
 playing as before, and the clock jumps to the time (a timed ``/clock`` with
 the target time is published before the service answers).  Once playback has ended (no ``--loop``) the player is
@@ -82,8 +108,7 @@ from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
-from mgs_interfaces.srv import Seek
-from std_srvs.srv import Trigger
+from rosbag2_interfaces import srv as rb2
 
 from mgs_twin.bag import BagMessage, UnknownTypeError, info, message_class, read_messages
 from mgs_twin.wire.conversions import time_msg, time_ns
@@ -151,7 +176,12 @@ class PlayOptions:
     rate : playback speed factor [-] (> 0)
     clock_hz : publish ``/clock`` at this wall rate [Hz]; None = no timed clock
     clock_each_message : publish ``/clock`` before every message [-]
-    topics : only these topics (None = all)
+    topics : only these topics (None = all, unless ``regex`` is given)
+    regex : also the topics whose whole name matches this regular expression
+    exclude_regex : not the topics whose whole name matches this regular expression
+    exclude_topics : not these topics
+    delay_s : wall time to sleep before playing, and before each loop [s]
+    qos_overrides : topic -> QoS override (:func:`mgs_twin.bag.qos_overrides.load_qos_overrides`)
     remap : publish topic OLD as NEW: ``"OLD:=NEW"`` strings or a mapping OLD -> NEW
     loop : repeat until stopped
     start_offset_s : skip this much of the bag's beginning [s]
@@ -168,6 +198,11 @@ class PlayOptions:
     clock_hz: Optional[float] = None
     clock_each_message: bool = False
     topics: Optional[Sequence[str]] = None
+    regex: Optional[str] = None
+    exclude_regex: Optional[str] = None
+    exclude_topics: Optional[Sequence[str]] = None
+    delay_s: float = 0.0
+    qos_overrides: Optional[Mapping[str, Mapping]] = None
     remap: Union[None, Mapping[str, str], Sequence[str]] = None
     loop: bool = False
     start_offset_s: float = 0.0
@@ -190,6 +225,10 @@ class PlayOptions:
         if self.clock_hz is not None:
             positive("clock rate [Hz]", self.clock_hz)
         non_negative("start offset [s]", self.start_offset_s)
+        non_negative("delay [s]", self.delay_s)
+        from mgs_twin.bag.filters import compile_regex
+        compile_regex("--regex", self.regex)                  # fails on a bad pattern
+        compile_regex("--exclude-regex", self.exclude_regex)
         non_negative("wait for subscribers [s]", self.wait_for_subscribers_s)
         non_negative("wait for all acked [s]", self.wait_for_all_acked_s)
         if self.playback_duration_s is not None:
@@ -315,11 +354,20 @@ def plan_topics(bag, options: PlayOptions, bag_dir) -> TopicPlan:
         A selected topic the bag does not hold; a remap whose OLD is not played;
         two topics (or a topic and the player's /clock) on one name.  Each names it.
     """
-    wanted = list(bag.topics) if options.topics is None else list(options.topics)
-    unknown = [t for t in wanted if t not in bag.topics]
+    from mgs_twin.bag.filters import select_topics
+
+    named = list(options.topics or ()) + list(options.exclude_topics or ())
+    unknown = [t for t in named if t not in bag.topics]
     if unknown:
         raise ValueError(f"{bag_dir}: no topic(s) {unknown} in the bag; "
                          f"it has {sorted(bag.topics)}")
+    listed = list(options.topics or ())
+    wanted = select_topics(listed + [t for t in bag.topics if t not in listed], topics=listed,
+                           regex=options.regex, exclude_regex=options.exclude_regex,
+                           exclude_topics=options.exclude_topics)
+    if not wanted:
+        raise ValueError(f"{bag_dir}: the topic selection (--topics, --regex, --exclude-regex, "
+                         f"--exclude-topics) leaves nothing to play; the bag has {sorted(bag.topics)}")
     if options.publishes_clock and "/clock" in wanted:
         wanted.remove("/clock")   # one time source: the player's
     remap = dict(options.remap or {})
@@ -369,11 +417,18 @@ class Player(Node):
                 log(f"replay: skipping {name}: {exc}")
                 continue
             qos = _lossless(_rclpy_qos(t.qos[0]) if t.qos else QoSProfile(depth=10))
+            override = (options.qos_overrides or {}).get(name)
+            if override is not None:               # as given: the user's choice, not made lossless
+                from mgs_twin.bag.qos_overrides import apply_overrides
+                qos = apply_overrides(_rclpy_qos(t.qos[0]) if t.qos else QoSProfile(depth=10),
+                                      override)
             self._names[name] = plan.played[name]
             self._pubs[name] = self.create_publisher(cls, plan.played[name], qos)
             self.report.published[name] = 0
             if plan.played[name] != name:
                 self.report.remapped[name] = plan.played[name]
+        for name in sorted(set(options.qos_overrides or {}) - set(self._pubs)):
+            log(f"replay: --qos-profile-overrides-path names {name}, which is not played: ignored")
         if not self._pubs and not options.publishes_clock:
             raise ValueError(f"{self.bag_dir}: nothing to play (selected topics {wanted}; "
                              f"skipped: {self.report.skipped_topics or 'none'})")
@@ -390,12 +445,17 @@ class Player(Node):
         self._next_done: List[threading.Event] = []
         self.clock = PlaybackClock(self.start_ns, options.rate, paused=options.start_paused)
         self._next_tick = 0.0
-        self.create_service(Trigger, "~/pause", self._srv(self.pause, "paused"))
-        self.create_service(Trigger, "~/resume", self._srv(self.resume, "playing"))
-        self.create_service(Trigger, "~/toggle_paused", self._srv(self.toggle_paused, None))
-        self.create_service(Trigger, "~/play_next", self._on_play_next)
-        self.create_service(Trigger, "~/is_paused", self._on_is_paused)
-        self.create_service(Seek, "~/seek", self._on_seek)
+        self.create_service(rb2.Pause, "~/pause", self._on_pause)
+        self.create_service(rb2.Resume, "~/resume", self._on_resume)
+        self.create_service(rb2.TogglePaused, "~/toggle_paused", self._on_toggle_paused)
+        self.create_service(rb2.IsPaused, "~/is_paused", self._on_is_paused)
+        self.create_service(rb2.GetRate, "~/get_rate", self._on_get_rate)
+        self.create_service(rb2.SetRate, "~/set_rate", self._on_set_rate)
+        self.create_service(rb2.PlayNext, "~/play_next", self._on_play_next)
+        self.create_service(rb2.Burst, "~/burst", self._on_burst)
+        self.create_service(rb2.Seek, "~/seek", self._on_seek)
+        self.create_service(rb2.Stop, "~/stop", self._on_stop)
+        self.create_service(rb2.Play, "~/play", self._on_play)
         self.add_on_set_parameters_callback(self._on_parameters)
 
     # -- control (any thread) ------------------------------------------------
@@ -462,27 +522,69 @@ class Player(Node):
             self._stop = True
             self._cond.notify_all()
 
-    def _srv(self, fn, word):
-        def cb(request, response):
-            fn()
-            response.success = True
-            response.message = word or ("paused" if self.is_paused() else "playing")
+    def burst(self, num_messages: int) -> int:
+        """When paused: publish ``num_messages`` messages at once (0: every message left
+        in the playback), as rosbag2's ``burst``; how many were published (0 when
+        playing)."""
+        n = 0
+        while num_messages == 0 or n < num_messages:
+            if not self.play_next():
+                break
+            n += 1
+        return n
+
+    # -- services (rosbag2_interfaces types; the executor thread) ---------------
+    def _on_pause(self, request, response):
+        self.pause()
+        return response
+
+    def _on_resume(self, request, response):
+        self.resume()
+        return response
+
+    def _on_toggle_paused(self, request, response):
+        self.toggle_paused()
+        return response
+
+    def _on_is_paused(self, request, response):
+        response.paused = self.is_paused()
+        return response
+
+    def _on_get_rate(self, request, response):
+        with self._cond:
+            response.rate = float(self.clock.rate)
+        return response
+
+    def _on_set_rate(self, request, response):
+        try:
+            self.set_rate(float(request.rate))
+        except ValueError as exc:
+            self.log(f"replay: ~/set_rate refused: {exc}")
+            response.success = False
             return response
-        return cb
+        response.success = True
+        return response
 
     def _on_play_next(self, request, response):
         response.success = self.play_next()
-        response.message = "published the next message" if response.success else \
-            "not paused, or no message left"
+        return response
+
+    def _on_burst(self, request, response):
+        response.actually_burst = self.burst(int(request.num_messages))
         return response
 
     def _on_seek(self, request, response):
         response.success = self.seek(time_ns(request.time))
         return response
 
-    def _on_is_paused(self, request, response):
-        response.success = self.is_paused()
-        response.message = "paused" if response.success else "playing"
+    def _on_stop(self, request, response):
+        self.stop()
+        return response
+
+    def _on_play(self, request, response):
+        # rosbag2: false while another playback runs; mgs replay's one playback runs
+        # until the player exits
+        response.success = False
         return response
 
     def _on_parameters(self, params):
@@ -580,6 +682,9 @@ class Player(Node):
                 self.log(f"replay: no subscriber after {self.options.wait_for_subscribers_s:g} s "
                          f"on {missing}; playing anyway")
         t0 = time.monotonic()
+        if not self._delay():
+            rep.stopped = True
+            return rep
         with self._cond:
             if self._seek_ns is None:        # a seek before the start holds
                 self.clock.jump(self.start_ns)
@@ -622,6 +727,10 @@ class Player(Node):
                             self._publish_clock(self.end_ns)
                         self._stop = True            # ended: a later seek answers false
                         return rep
+                if not self._delay():
+                    rep.stopped = True
+                    return rep
+                with self._cond:
                     self.clock.jump(self.start_ns)
                     pos = self.start_ns
         finally:
@@ -631,6 +740,22 @@ class Player(Node):
                 for d in self._next_done:
                     d.set()
                 self._next_done.clear()
+
+    def _delay(self) -> bool:
+        """Sleep ``delay_s`` of wall time (``-d/--delay``, before each loop); False if
+        stopped meanwhile."""
+        if self.options.delay_s <= 0:
+            return True
+        deadline = time.monotonic() + self.options.delay_s
+        with self._cond:
+            while not self._stop:
+                remaining = deadline - time.monotonic()
+                if remaining <= 0:
+                    return True
+                if self._seek_ns is None:        # the clock waits at the start meanwhile
+                    self.clock.jump(self.start_ns)
+                self._cond.wait(timeout=min(remaining, self._tick(), 0.25))
+        return False
 
     def _after_publish(self) -> None:
         """With the lock held: answer a waiting play_next."""
