@@ -173,3 +173,41 @@ def test_foxglove_option_and_a_port_in_use(bag, domain_id, capsys):
     assert rc == 2
     err = capsys.readouterr().err
     assert f"cannot serve on 127.0.0.1:{port}" in err and "Address already in use" in err
+
+
+def test_shipped_layout_paths_exist(bag):
+    """docs/foxglove/layout.json: every message path names a topic the twin (or the bridge)
+    serves, a field of its type, and every indicator picked by name is one the monitor
+    reports; the panels cover speeds, torques, mesh force, DTE, phase currents,
+    indicators and diagnostics."""
+    import re
+    from pathlib import Path
+
+    from mgs_twin.bag import message_class
+
+    doc = json.loads((Path(__file__).resolve().parents[1] / "docs" / "foxglove" / "layout.json").read_text())
+    bi = info(bag)
+    types = {n: t.type for n, t in bi.topics.items()}
+    types[ARRAY] = "mgs_interfaces/msg/IndicatorArray"
+    names = {n for m in read_messages(bag, topics=[IND]) for n in deserialize(types[IND], m.data).names}
+    paths = [p["value"] for c in doc["configById"].values() for p in c.get("paths", [])]
+    paths += [c["topicPath"] for c in doc["configById"].values() if "topicPath" in c]
+    assert len(paths) >= 15
+    for p in paths:
+        topic, _, rest = p.partition(".")
+        assert topic in types, p
+        cls = message_class(types[topic])
+        field = re.match(r"[a-z_0-9]+", rest).group(0)
+        assert field in cls.get_fields_and_field_types(), p
+        for picked in re.findall(r'\{name=="([^"]+)"\}', p):
+            assert picked in names, p
+    text = json.dumps(doc)
+    for what in ("motor_speed", "input_torque", "mesh_force", ".dte", "i_a[0]", "i_b[0]", "i_c[0]",
+                 "indicator_array", "DiagnosticSummary"):
+        assert what in text, what
+    kinds = {k.split("!")[0] for k in doc["configById"]}
+    assert {"Plot", "RawMessages", "DiagnosticSummary"} <= kinds
+
+    def leaves(node):
+        return [node] if isinstance(node, str) else leaves(node["first"]) + leaves(node["second"])
+    assert sorted(leaves(doc["layout"])) == sorted(doc["configById"])
