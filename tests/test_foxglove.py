@@ -211,3 +211,65 @@ def test_shipped_layout_paths_exist(bag):
     def leaves(node):
         return [node] if isinstance(node, str) else leaves(node["first"]) + leaves(node["second"])
     assert sorted(leaves(doc["layout"])) == sorted(doc["configById"])
+
+
+def test_live_run_over_foxglove(domain_id):
+    """A twin run paced to the wall clock (``mgs run --rate 1 --foxglove``): a client that
+    subscribes mid-run receives the drivetrain state as it is computed, stamped in
+    simulated time, in order, decodable with the advertised schema, and the server's
+    time follows /clock."""
+    from mgs_twin.api import run_twin
+
+    scenario = load_scenario("default").with_overrides(duration_s=3.0)
+    out = {}
+    with FoxgloveBridge(0, domain_id=domain_id, log=lambda s: None) as bridge:
+        th = threading.Thread(target=lambda: out.update(rep=run_twin(
+            scenario, record=False, rate=1.0, domain_id=domain_id, log=lambda s: None, timeout_s=120)),
+            daemon=True)
+        th.start()
+
+        async def collect():
+            times = []
+            async with websockets.connect(bridge.url, subprotocols=[SUBPROTOCOL], max_size=None) as ws:
+                channels = {}
+                deadline = time.monotonic() + 60
+                while STATE not in channels and time.monotonic() < deadline:
+                    msg = json.loads(await asyncio.wait_for(ws.recv(), 60))
+                    if msg["op"] == "advertise":
+                        channels.update({c["topic"]: c for c in msg["channels"]})
+                await ws.send(json.dumps({"op": "subscribe", "subscriptions": [
+                    {"id": 7, "channelId": channels[STATE]["id"]}]}))
+                frames = []
+                while len(frames) < 200 and time.monotonic() < deadline:
+                    try:
+                        raw = await asyncio.wait_for(ws.recv(), 1.0)
+                    except asyncio.TimeoutError:
+                        continue
+                    if isinstance(raw, bytes) and raw[0] == 0x01:
+                        frames.append((struct.unpack_from("<IQ", raw, 1), raw[13:]))
+                    elif isinstance(raw, bytes) and raw[0] == 0x02:        # Time (from /clock)
+                        times.append(struct.unpack_from("<Q", raw, 1)[0])
+                return channels, frames, times
+
+        channels, frames, times = asyncio.run(collect())
+        th.join(120)
+    assert out["rep"].ok, out["rep"].message
+    assert len(frames) >= 200
+    decode = _decoder(channels[STATE])
+    stamps = []
+    for (sub_id, log_time), data in frames:
+        assert sub_id == 7
+        m = decode(data)
+        t = m.header.stamp.sec * 10**9 + m.header.stamp.nanosec
+        assert t == log_time
+        assert math.isfinite(m.mesh_force) and m.motor_speed > 0
+        stamps.append(t)
+    assert stamps == sorted(stamps) and len(set(stamps)) == len(stamps)
+    gaps = [b - a for a, b in zip(stamps, stamps[1:])]
+    assert all(g % scenario.step_ns == 0 for g in gaps)           # whole steps of the run
+    # best effort by design (the bridge never holds the twin back): at most 5 % lost
+    assert (stamps[-1] - stamps[0]) // scenario.step_ns + 1 <= 1.05 * len(stamps)
+    assert 0 < stamps[0] < scenario.duration_ns
+    # the server's time is /clock's, in simulated time, non-decreasing, beside the messages
+    # (foxglove-sdk passes on fewer Time frames than /clock messages: measured 5 for ~300)
+    assert len(times) >= 1 and times == sorted(times) and times[-1] <= scenario.duration_ns

@@ -3,16 +3,20 @@
     mgs run [SCENARIO] [--speed RPM] [--load NM] [--crack RATIO] [--duration S]
             [--step US] [--seed N] [--controller pi|smc] [--bag DIR | --no-bag]
             [--processes] [--rate X] [--domain N] [--topics T ...] [--exclude-topics T ...]
+            [-o DIR] [-s mcap] [-e RE] [-x RE] [-b BYTES] [-d S] [--compression-mode none|file|message]
+            [--compression-format zstd] [--foxglove [PORT]]      (ros2 bag record's names: recording/options.py)
     mgs diagnose BAG [--out DIR] [--no-figures] [--baseline FILE] [--rig CONFIG] [--channel NAME] [--from S] [--to S]
                  (a live bag, `mgs live`: the rig diagnosed, the twin's residuals apart)
-    mgs bag info BAG
+    mgs bag info BAG        (MCAP or sqlite3; says whether metadata.yaml agrees with the files)
     mgs bag recover BAG [--no-keep-original]
     mgs bag import FILE... --rig CONFIG -o BAG [--sample-rate HZ] [--load L]
     mgs baseline learn BAG... [--rig CONFIG] -o FILE [--channel NAME] [--from S] [--to S]
     mgs replay BAG [--rate X] [--clock [HZ]] [--clock-topics-all] [--topics T ...]
                [--remap OLD:=NEW ...] [--loop] [--start-offset S] [--playback-duration S]
                [--playback-until-sec S] [--start-paused] [--wait-for-subscribers S]
-               [--wait-for-all-acked S] [--domain N]
+               [--wait-for-all-acked S] [--domain N] [-e RE] [-x RE] [--exclude-topics T ...]
+               [-d/--delay S] [-p] [--qos-profile-overrides-path FILE] [--foxglove [PORT]]
+               (services: rosbag2_interfaces, as ros2 bag play's; a .db3 bag too)
     mgs rerun BAG
     mgs sweep [--out DIR] [--duration S]
     mgs scenarios

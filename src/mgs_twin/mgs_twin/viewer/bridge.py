@@ -15,7 +15,7 @@ are (``raw=True`` subscriptions, no decode).  A topic whose type is not
 installed is skipped (logged once, naming it).
 
 Nothing here slows the twin: the bridge subscribes on the ROS side only while a
-WebSocket client is subscribed to the channel, and with best-effort QoS (it
+WebSocket client is subscribed to the channel (``/clock`` always, for the time), and with best-effort QoS (it
 matches reliable and best-effort publishers alike, and a reliable publisher
 never waits for it).  The foxglove-sdk server keeps at most 1024 messages per
 client and drops the oldest past that (its ``message_backlog_size``).
@@ -43,6 +43,7 @@ from .indicators import CONDITION_INDICATORS_TYPE, INDICATOR_ARRAY_TYPE, indicat
 DEFAULT_PORT = 8765
 #: Topics not served (ROS's own logging and parameter traffic).
 IGNORED_TOPICS = ("/rosout", "/parameter_events")
+CLOCK_TYPE = "rosgraph_msgs/msg/Clock"
 _STAMPED_FIRST_FIELDS = ("std_msgs/Header", "Header", "builtin_interfaces/Time")
 
 
@@ -220,7 +221,8 @@ class FoxgloveBridge:
         with self._lock:
             served = list(self._served.values())
         for s in served:
-            want = bool(s.clients) or bool(s.derived and self._derived_clients.get(s.derived))
+            want = (bool(s.clients) or bool(s.derived and self._derived_clients.get(s.derived))
+                    or s.type_name == CLOCK_TYPE)      # /clock always: the server's time
             if want and s.subscription is None:
                 self._subscribe(s)
             elif not want and s.subscription is not None:
@@ -305,7 +307,7 @@ class FoxgloveBridge:
             t_ns = self._clock_ns
         else:
             t_ns = time.time_ns()
-        if s.type_name == "rosgraph_msgs/msg/Clock" and len(data) >= 12:
+        if s.type_name == CLOCK_TYPE and len(data) >= 12:
             self._clock_ns = decode_stamp(data)
             self._server.broadcast_time(self._clock_ns)
         if s.clients:
