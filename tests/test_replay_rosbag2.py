@@ -250,6 +250,8 @@ def test_cli_refuses_bad_filters_and_overrides(bag, tmp_path, capsys):
     assert "unknown key 'depht'" in capsys.readouterr().err
     assert cli.main(["replay", str(bag), "-d", "-1"]) == 2
     assert "delay [s] must be a number >= 0" in capsys.readouterr().err
+    assert cli.main(["replay", str(bag), "-s", "sqlite3"]) == 2
+    assert "-s sqlite3, but the bag's storage is mcap" in capsys.readouterr().err
 
 
 def test_qos_profile_overrides_apply_to_the_publisher(bag, tmp_path, domain_id):

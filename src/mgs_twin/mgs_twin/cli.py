@@ -125,6 +125,8 @@ def _parser() -> argparse.ArgumentParser:
     rp.add_argument("--clock-topics-all", action="store_true",
                     help="publish /clock before every message, stamped with its log time")
     rp.add_argument("--topics", nargs="+", metavar="T", help="only these topics")
+    rp.add_argument("-s", "--storage", choices=("mcap", "sqlite3"), default=None,
+                    help="the bag's storage (ros2 bag play -s; default: found from the bag)")
     rp.add_argument("-e", "--regex", metavar="RE",
                     help="also the topics whose whole name matches RE (ros2 bag play --regex)")
     rp.add_argument("-x", "--exclude-regex", metavar="RE",
@@ -387,6 +389,11 @@ def _dispatch(a) -> int:
         if a.verb == "replay":
             from mgs_twin.recording.replay import PlayOptions, format_report, replay_bag
             from mgs_twin.bag.qos_overrides import load_qos_overrides
+            if a.storage is not None:
+                from mgs_twin.bag.db3 import is_sqlite3_bag
+                found = "sqlite3" if is_sqlite3_bag(a.bag) else "mcap"
+                if found != a.storage:
+                    raise ValueError(f"{a.bag}: -s {a.storage}, but the bag's storage is {found}")
             overrides = (load_qos_overrides(a.qos_profile_overrides_path)
                          if a.qos_profile_overrides_path is not None else None)
             opts = PlayOptions(rate=a.rate, clock_hz=a.clock, clock_each_message=a.clock_topics_all,
