@@ -213,6 +213,7 @@ def test_shipped_layout_paths_exist(bag):
     assert sorted(leaves(doc["layout"])) == sorted(doc["configById"])
 
 
+@pytest.mark.slow
 def test_live_run_over_foxglove(domain_id):
     """A twin run paced to the wall clock (``mgs run --rate 1 --foxglove``): a client that
     subscribes mid-run receives the drivetrain state as it is computed, stamped in
