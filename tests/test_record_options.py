@@ -75,7 +75,9 @@ def test_split_by_size_and_file_compression(tmp_path, domain_id, capfd):
                      next(d for t, _, d in rows if t == "/mgs/gearbox/state"))
     assert st.header.stamp.sec == 0
     assert cli.main(["bag", "info", str(bag)]) == 0
-    assert "Messages:          602" in capfd.readouterr().out
+    out = capfd.readouterr().out
+    assert "Messages:          602" in out
+    assert "(rosbag2 compression: FILE zstd)" in out
 
 
 @pytest.mark.parametrize("args, words", [

@@ -238,13 +238,23 @@ def format_metadata_check(bag: BagInfo) -> str:
     return "\n".join(lines)
 
 
+def _rosbag2_compression(bag: BagInfo) -> str:
+    """`` (rosbag2: MESSAGE zstd)`` when metadata.yaml names rosbag2's compression, else ""."""
+    from .db3 import _metadata
+    meta = _metadata(bag.path) or {}
+    mode = str(meta.get("compression_mode") or "")
+    if not mode or mode.lower() == "none":
+        return ""
+    return f" (rosbag2 compression: {mode} {meta.get('compression_format') or '?'})"
+
+
 def format_info(bag: BagInfo) -> str:
     """Human-readable summary, in the spirit of ``ros2 bag info``."""
     lines = [
         f"Files:             {', '.join(f.path for f in bag.files)}",
         f"Bag size:          {sum(f.size_bytes for f in bag.files)} B",
         f"Storage id:        {'sqlite3' if any(f.path.endswith('.db3') for f in bag.files) else 'mcap'}",
-        f"Compression:       {', '.join(sorted({f.compression for f in bag.files}))}",
+        f"Compression:       {', '.join(sorted({f.compression for f in bag.files}))}{_rosbag2_compression(bag)}",
         f"Duration:          {bag.duration_ns / 1e9:.9f} s",
         f"Start:             {bag.start_ns} ns",
         f"End:               {bag.end_ns} ns",
