@@ -323,6 +323,42 @@ def _metadata_step(root: Path, bag: BagInfo) -> tuple[str, Optional[str]]:
     return (f"updated ({'; '.join(problems)}; the old one kept as {backup.name})", backup.name)
 
 
+def _unpack_file_compressed(root: Path, keep_original: bool) -> list[str]:
+    """A killed writer of rosbag2's file compression (``--compression-mode file``) leaves
+    its closed files as ``<file>.mcap.zstd`` (complete: compressed only once closed),
+    the open one as a plain ``.mcap`` and no metadata.yaml.  Each ``.mcap.zstd`` is
+    decompressed beside itself (``<file>.mcap``), so the bag is recovered as a plain
+    one holding every file; the ``.zstd`` is kept with ``keep_original``.  A bag whose
+    metadata.yaml is readable is left as it is (nothing killed it).  The names
+    unpacked."""
+    import zstandard
+
+    from .db3 import _metadata
+
+    packed = sorted(root.glob("*.mcap.zstd"))
+    if not packed or _metadata(root) is not None:
+        return []
+    done = []
+    for src in packed:
+        dst = src.with_name(src.name[:-len(".zstd")])
+        if dst.exists():
+            continue
+        tmp = dst.with_name(dst.name + ".unpacking")
+        try:
+            with open(src, "rb") as fin, open(tmp, "wb") as fout:
+                zstandard.ZstdDecompressor().copy_stream(fin, fout)
+                fout.flush()
+                os.fsync(fout.fileno())
+            os.replace(tmp, dst)
+        except (OSError, zstandard.ZstdError) as exc:
+            tmp.unlink(missing_ok=True)
+            raise CorruptBagError(src, f"does not decompress (rosbag2 file compression): {exc}") from None
+        if not keep_original:
+            src.unlink()
+        done.append(dst.name)
+    return done
+
+
 def recover(bag_dir: str | Path, *, keep_original: bool = True) -> RecoveryReport:
     """Make a damaged bag readable again, salvaging every complete message (module docstring).
 
@@ -353,6 +389,7 @@ def recover(bag_dir: str | Path, *, keep_original: bool = True) -> RecoveryRepor
     if not root.is_dir():
         bag_files(root)                          # raises NotABagError, naming why
     with BagLock(root, "recovering"):
+        _unpack_file_compressed(root, keep_original)
         files = bag_files(root, strict=False)
         results = [_recover_file(root, path, keep_original) for path in files]
         try:
