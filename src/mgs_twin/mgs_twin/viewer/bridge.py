@@ -113,6 +113,7 @@ class FoxgloveBridge:
         self._ctx = None
         self._node = None
         self._thread = None
+        self._executor = None
         self._done = threading.Event()
         #: messages forwarded per served topic (derived topics included)
         self.forwarded: Dict[str, int] = {}
@@ -156,13 +157,17 @@ class FoxgloveBridge:
                 supported_encodings=["cdr"])
         except Exception as exc:  # noqa: BLE001 - foxglove raises its own error types
             raise OSError(f"--foxglove: cannot serve on {self.host}:{self._want_port}: {exc}") from None
-        self._ctx = rclpy.Context()
-        rclpy.init(args=[], context=self._ctx,
-                   **({} if self.domain_id is None else {"domain_id": self.domain_id}))
-        self._node = rclpy.create_node("mgs_foxglove_bridge", context=self._ctx)
-        self._executor = SingleThreadedExecutor(context=self._ctx)
-        self._executor.add_node(self._node)
-        self._node.create_timer(self.poll_s, self._poll)
+        try:
+            self._ctx = rclpy.Context()
+            rclpy.init(args=[], context=self._ctx,
+                       **({} if self.domain_id is None else {"domain_id": self.domain_id}))
+            self._node = rclpy.create_node("mgs_foxglove_bridge", context=self._ctx)
+            self._executor = SingleThreadedExecutor(context=self._ctx)
+            self._executor.add_node(self._node)
+            self._node.create_timer(self.poll_s, self._poll)
+        except BaseException:
+            self.stop()                # the server does not outlive a failed start
+            raise
         self._thread = threading.Thread(target=self._spin, name="mgs_foxglove_bridge", daemon=True)
         self._thread.start()
         self.log(f"foxglove: serving the ROS topics on {self.url} (Foxglove / Lichtblick: open "
@@ -185,7 +190,8 @@ class FoxgloveBridge:
             self._thread.join(timeout=2.0)
             self._thread = None
         if self._node is not None:
-            self._executor.shutdown(timeout_sec=1.0)
+            if getattr(self, "_executor", None) is not None:
+                self._executor.shutdown(timeout_sec=1.0)
             self._node.destroy_node()
             self._node = None
         if self._ctx is not None and self._ctx.ok():
