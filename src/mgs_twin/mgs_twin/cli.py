@@ -14,7 +14,10 @@
                [--playback-until-sec S] [--start-paused] [--wait-for-subscribers S]
                [--wait-for-all-acked S] [--domain N]
     mgs rerun BAG
-    mgs sweep [--out DIR] [--duration S]
+    mgs sweep [--out DIR] [--duration S]      (runs the study ros2_ws/studies/baseline.yaml)
+    mgs study FILE.yaml [--out DIR] [--workers N | --scheduler ADDRESS | --serial] [--yes] ...
+    mgs study plot TABLE --x PARAM --y INDICATOR [--color PARAM] [-o PNG]
+    mgs study baselines TABLE --out DIR
     mgs scenarios
     mgs up FILE.yaml [--until S] [--bag DIR | --no-bag] [--domain N]
 
@@ -136,6 +139,11 @@ def _parser() -> argparse.ArgumentParser:
     s = sub.add_parser("sweep", help="run the healthy and crack sweeps; write the baseline tables")
     s.add_argument("--out", type=Path, help="folder (default: ros2_ws/baselines)")
     s.add_argument("--duration", type=float, default=2.0, help="simulated seconds per run")
+    s.add_argument("--serial", action="store_true", help="every run in this process (default: a local Dask cluster)")
+
+    st = sub.add_parser("study", add_help=False, help="a design of batch-twin runs on Dask -> one Parquet table "
+                        "(mgs study --help; plot, baselines)")
+    st.add_argument("args", nargs=argparse.REMAINDER)
 
     sub.add_parser("scenarios", help="list the shipped scenarios")
     from mgs_twin.live.command import add_live_parsers
@@ -266,6 +274,8 @@ def main(argv: Optional[List[str]] = None) -> int:
     except RosArgsError as exc:
         print(f"mgs: {exc}", file=sys.stderr)
         return 2
+    if argv and argv[0] == "study":     # its own parser (mgs_twin/study/cli.py): pass everything on
+        argv = ["study", "--", *argv[1:]]
     try:
         a = _parser().parse_args(argv)
     except SystemExit as exc:        # --help (0) or a usage error argparse has printed (2)
@@ -320,6 +330,9 @@ def _dispatch(a) -> int:
         return _run(a)
     if a.verb == "up":
         return _up(a)
+    if a.verb == "study":
+        from mgs_twin.study.cli import main_study
+        return main_study(a.args)
     if a.verb in ("live", "rig-emulator"):
         from mgs_twin.live.command import main_live
         return main_live(a)
@@ -371,9 +384,10 @@ def _dispatch(a) -> int:
             rep = rerun_bag(a.bag)
             print(format_rerun(rep))
             return 0 if rep.agrees else 1
-        if a.verb == "sweep":
-            from mgs_twin.diagnosis.baselines import shipped_dir, sweep
-            sweep(a.out or shipped_dir(), duration_s=a.duration)
+        if a.verb == "sweep":       # the baseline study (mgs_twin.study.api.sweep)
+            from mgs_twin.diagnosis.baselines import shipped_dir
+            from mgs_twin.study.api import sweep
+            sweep(a.out or shipped_dir(), duration_s=a.duration, serial=a.serial)
             return 0
     except (BagError, ValueError, FileNotFoundError) as exc:
         print(f"mgs {a.verb}: {exc}", file=sys.stderr)

@@ -71,7 +71,8 @@ def operating_scenario(speed_rpm: float, load_nm: float, crack: float, duration_
 def monitored_batch_run(scenario: Scenario, monitor: ConditionMonitor,
                         settle_s: float = 0.0, noise: Optional[SensorNoise] = None,
                         vibration: bool = True, encoder_noise: float = 0.0,
-                        parameters: Optional[Dict[str, Dict]] = None) -> List[WindowResult]:
+                        parameters: Optional[Dict[str, Dict]] = None,
+                        tap=None) -> List[WindowResult]:
     """Run ``scenario`` in the batch runner, feeding ``monitor`` as the monitor node
     does; messages stamped before ``settle_s`` are not fed.
 
@@ -82,6 +83,7 @@ def monitored_batch_run(scenario: Scenario, monitor: ConditionMonitor,
         (mgs_motor DriveParams.encoder_noise, seeded with ``scenario.seed``);
         0 = the twin's default (off).
     parameters : per-participant parameter overrides (mgs_twin.config), e.g. a bag's.
+    tap : called as ``tap(port, stamp_ns, value)`` with every output (e.g. a bag writer).
     """
     models = build_models(("controller", "motor", "gearbox"), scenario, parameters=parameters or None)
     if encoder_noise:
@@ -94,6 +96,8 @@ def monitored_batch_run(scenario: Scenario, monitor: ConditionMonitor,
     results: List[WindowResult] = []
 
     def sink(port, stamp, value):
+        if tap is not None:
+            tap(port, stamp, value)
         if port in MONITOR_PORTS and stamp >= settle_ns:
             feed(monitor, port, stamp, value, noise, vibration)
             results.extend(monitor.poll())
@@ -140,11 +144,6 @@ def sweep(out_dir: Path, speeds_rpm: Sequence[float] = (500.0, 1000.0, 1500.0),
             samples[(sp * RPM_TO_RAD_S, ld)] = [r.indicators for r in res]
             for r in res:
                 units.update(r.units)
-    table = BaselineTable.from_samples(samples, units)
-    p0 = MonitorParams()
-    table.rig = {"name": "mgs_twin", "gear_stages": [[p0.z_pinion, p0.z_gear]],
-                 "source": "the twin's default parameter set (mgs sweep)"}
-    table.save(out_dir / BASELINE_FILE)
     by_depth: Dict[float, List[Dict[str, float]]] = {}
     for d in depths:
         res = []
@@ -154,6 +153,29 @@ def sweep(out_dir: Path, speeds_rpm: Sequence[float] = (500.0, 1000.0, 1500.0),
                                                mon, SETTLE_S))
         log(f"crack {d:g} at {calibration_point[0]:g} rpm, {calibration_point[1]:g} N*m: {len(res)} windows")
         by_depth[d] = [r.indicators for r in res]
+    return write_tables(out_dir, samples, units, by_depth, calibration_point, seeds, duration_s, log)
+
+
+def write_tables(out_dir: Path, samples: Dict[Tuple[float, float], List[Dict[str, float]]],
+                 units: Dict[str, str], by_depth: Dict[float, List[Dict[str, float]]],
+                 calibration_point: Tuple[float, float], seeds: Sequence[int], duration_s: float,
+                 log=print) -> Tuple[Path, Path]:
+    """Write the two files from the steady windows' indicators (what :func:`sweep` ran).
+
+    samples : {(speed [rad/s], load [N*m]): [indicator dict per steady healthy window]};
+    units : indicator -> unit (of the healthy windows); by_depth : {crack depth [1]:
+    [indicator dict per steady window at ``calibration_point`` (rpm, N*m)]}, depths in
+    increasing order, the first healthy. ``mgs study`` builds the same from its table
+    (mgs_twin.study.baseline).
+    """
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    depths = list(by_depth)
+    table = BaselineTable.from_samples(samples, units)
+    p0 = MonitorParams()
+    table.rig = {"name": "mgs_twin", "gear_stages": [[p0.z_pinion, p0.z_gear]],
+                 "source": "the twin's default parameter set (mgs sweep)"}
+    table.save(out_dir / BASELINE_FILE)
     cals = []
     p = MonitorParams()
     names = set.intersection(*(set(k for s in v for k in s) for v in by_depth.values()))
