@@ -17,21 +17,13 @@ from pathlib import Path
 from typing import Dict, List, Tuple
 
 from .design import StudyError
-from .runner import META_COLUMNS, RUN_COLUMNS, SUMMARY_COLUMNS, WINDOW_COLUMNS
 
 HEALTHY, CRACK = "healthy", "crack"
-_NOT_INDICATORS = set(META_COLUMNS) | set(RUN_COLUMNS) | set(WINDOW_COLUMNS) | set(SUMMARY_COLUMNS) | {
-    "crack_estimate", "speed_rpm", "load_nm", "crack", "controller", "seed"}
 
 
 def indicator_columns(table) -> List[str]:
     """The indicator columns of a study table (those with a ``unit`` in their metadata)."""
     return [f.name for f in table.schema if f.metadata and b"unit" in f.metadata]
-
-
-def _windows(table, design: str):
-    rows = [r for r in table.to_pylist() if r["design"] == design and r["steady"]]
-    return rows
 
 
 def tables_from_study(table, out_dir: Path, healthy: str = HEALTHY, crack: str = CRACK,
@@ -56,7 +48,8 @@ def tables_from_study(table, out_dir: Path, healthy: str = HEALTHY, crack: str =
     units_all = {f.name: f.metadata[b"unit"].decode() for f in table.schema if f.name in names}
     samples: Dict[Tuple[float, float], List[Dict[str, float]]] = {}
     units: Dict[str, str] = {}
-    for r in _windows(table, healthy):
+    rows = table.to_pylist()
+    for r in (r for r in rows if r["design"] == healthy and r["steady"]):
         if r.get("crack", 0.0):
             raise StudyError(f"design {healthy!r}: run {r['run']} has crack {r['crack']!r}; healthy runs only")
         ind = {k: r[k] for k in names if r[k] is not None}
@@ -67,7 +60,7 @@ def tables_from_study(table, out_dir: Path, healthy: str = HEALTHY, crack: str =
     points = set()
     seeds: List[int] = []
     durations = set()
-    for r in table.to_pylist():
+    for r in rows:
         if r["design"] == crack:
             points.add((float(r["speed_rpm"]), float(r["load_nm"])))
             by_depth.setdefault(float(r["crack"]), [])

@@ -21,7 +21,7 @@ import json
 import os
 import re
 from pathlib import Path
-from typing import Dict, Iterable, List, Optional
+from typing import Dict, Iterable
 
 from .design import Study, StudyError
 from .runner import META_COLUMNS, RUN_COLUMNS, SUMMARY_COLUMNS, WINDOW_COLUMNS
@@ -84,11 +84,12 @@ class StudyStore:
                       f"now {software_version}: runs done then are kept", file=sys.stderr)
             return True
         want = self.study.design_hash
-        self.parts.mkdir(parents=True, exist_ok=True)
-        _atomic_write(manifest, json.dumps({
+        self.dir.mkdir(parents=True, exist_ok=True)
+        _atomic_write(manifest, json.dumps({        # first: a folder with anything in it has its manifest
             "name": self.study.name, "source": self.study.source, "design_hash": want,
             "runs": len(self.study.runs), "columns": list(self.study.columns),
             "software_version": software_version, "study": self.study.text}, indent=1).encode())
+        self.parts.mkdir(exist_ok=True)
         return False
 
     def done(self) -> Dict[int, Path]:
