@@ -10,6 +10,7 @@ import pytest
 
 from mgs_twin.diagnosis.baselines import BASELINE_FILE, CALIBRATION_FILE, SETTLE_S, sweep
 from mgs_twin.study.api import baseline_study_file, run_study_file
+from mgs_twin.study.api import sweep as study_sweep
 from mgs_twin.study.baseline import tables_from_study
 from mgs_twin.study.design import load_study, parse_study
 from mgs_twin.study.store import read_table
@@ -53,13 +54,15 @@ def test_baseline_from_the_study_table_is_byte_identical_to_the_serial_sweep(tmp
     sweep(tmp_path / "sweep", speeds_rpm=(1500.0,), loads_nm=(3.0, 6.0), depths=(0.0, 0.6), duration_s=1.6,
           calibration_point=(1500.0, 5.0), seeds=(0, 1), log=lambda s: None)
     f = tmp_path / "small.yaml"
-    f.write_text(SMALL)
-    store, outcome, table_path = run_study_file(f, tmp_path / "study", serial=True, stream=io.StringIO())
-    assert not outcome.failed and len(outcome.computed) == 8
-    table = read_table(table_path)
-    tables_from_study(table, tmp_path / "from_study", log=lambda s: None)
+    f.write_text(SMALL.replace("duration_s: 1.6", "duration_s: 9.0"))     # mgs sweep --duration sets it
+    study_sweep(tmp_path / "from_study", duration_s=1.6, work=tmp_path / "study", serial=True, study_file=f,
+                stream=io.StringIO(), log=lambda s: None)
     for name in (BASELINE_FILE, CALIBRATION_FILE):
         assert (tmp_path / "from_study" / name).read_bytes() == (tmp_path / "sweep" / name).read_bytes(), name
+    table = read_table(tmp_path / "study")
+    tables_from_study(table, tmp_path / "again", log=lambda s: None)       # mgs study baselines TABLE
+    for name in (BASELINE_FILE, CALIBRATION_FILE):
+        assert (tmp_path / "again" / name).read_bytes() == (tmp_path / "sweep" / name).read_bytes(), name
     cal = json.loads((tmp_path / "from_study" / CALIBRATION_FILE).read_text())
     assert cal["seeds"] == [0, 1] and cal["duration_s"] == 1.6
 

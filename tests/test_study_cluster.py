@@ -161,6 +161,10 @@ def test_killed_study_resumes_without_recomputing_finished_runs(small, tmp_path)
     started_before = log.read_text().split("\n")[:-1]
     resumed = mgs_study([str(f), "--out", str(out), "--workers", "1"], run_log=log)
     assert f"{len(done_before)} already done" in resumed.stdout, resumed.stdout
+    # the progress bar on stderr: runs done of all, rate, time left
+    assert f"resuming {out}: {len(done_before)} of {N_RUNS} runs done" in resumed.stderr, resumed.stderr
+    last = [line for line in resumed.stderr.splitlines() if "runs/s" in line][-1]
+    assert f"] {N_RUNS}/{N_RUNS} runs, " in last and " left, " in last and "elapsed" in last, last
     assert digest(out / "table.parquet") == digest(serial_table)
     starts = log.read_text().split("\n")[:-1]
     after = starts[len(started_before):]

@@ -57,16 +57,19 @@ def with_duration(study_file: Path, duration_s: float) -> Study:
 
 
 def sweep(out_dir: Path, duration_s: float = 3.0, work: Optional[Path] = None, serial: bool = False,
-          workers: Optional[int] = None, log=print) -> Tuple[Path, Path]:
-    """``mgs sweep``: the shipped baseline study at ``duration_s`` per run (in ``work``,
-    resumable; default ``build/studies/baseline_<duration>s``), then the two baseline files
-    into ``out_dir`` (mgs_twin.study.baseline)."""
+          workers: Optional[int] = None, study_file: Optional[Path] = None, stream: Optional[TextIO] = None,
+          log=print) -> Tuple[Path, Path]:
+    """``mgs sweep``: the baseline study (``study_file``, default the shipped
+    ``ros2_ws/studies/baseline.yaml``) at ``duration_s`` per run (in ``work``, resumable;
+    default ``build/studies/baseline_<duration>s``), then the two baseline files into
+    ``out_dir`` (mgs_twin.study.baseline)."""
     from .baseline import tables_from_study
     from .store import read_table
-    study = with_duration(baseline_study_file(), duration_s)
-    work = Path(work) if work is not None else Path("build") / "studies" / f"baseline_{duration_s:g}s"
-    store, outcome, table = run_study_file(baseline_study_file(), work, serial=serial, workers=workers,
-                                           study=study)
+    study_file = Path(study_file) if study_file is not None else baseline_study_file()
+    study = with_duration(study_file, duration_s)
+    work = Path(work) if work is not None else Path("build") / "studies" / f"{study.name}_{duration_s:g}s"
+    store, outcome, table = run_study_file(study_file, work, serial=serial, workers=workers, study=study,
+                                           stream=stream)
     if table is None:
         raise StudyError(f"{len(outcome.failed)} runs of the baseline study failed (see {store.errors}); "
                          f"nothing written to {out_dir}")
