@@ -140,3 +140,16 @@ def test_unreachable_scheduler_is_refused_within_the_timeout(tmp_path, capsys):
     assert f"127.0.0.1:{port}" in err and "cannot reach" in err and "nothing was run" in err
     assert took < 15, took
     assert not out.exists()
+
+
+def test_every_row_has_the_full_operating_point_and_shipped_studies_are_valid():
+    from pathlib import Path
+    from mgs_twin.study.design import load_study
+    s = study("designs:\n  - factors: {load_nm: [2, 3]}\n")
+    assert s.columns[:5] == ("speed_rpm", "load_nm", "crack", "controller", "seed")
+    assert dict(s.runs[1].values) == {"speed_rpm": 1000.0, "load_nm": 3.0, "crack": 0.0, "controller": "pi",
+                                      "seed": 0}
+    shipped = sorted((Path(__file__).resolve().parents[1] / "ros2_ws" / "studies").glob("*.yaml"))
+    assert {p.stem for p in shipped} >= {"baseline", "crack_over_speed"}
+    for p in shipped:
+        assert load_study(p).runs

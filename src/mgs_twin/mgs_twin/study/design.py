@@ -358,7 +358,8 @@ def parse_study(text: str, source: str = "<string>") -> Study:
         fixed.update(_fixed(where, d.get("fixed")))
         for name, bounds in ranges.items():       # a range reaching outside what the model takes
             for end, v in zip(("min", "max"), bounds):
-                values = dict(fixed)
+                values = dict(DEFAULTS)
+                values.update(fixed)
                 values.update(combos[0])
                 values[name] = v
                 probe = RunSpec(index=len(runs), design=dname, values=tuple(values.items()),
@@ -369,7 +370,8 @@ def parse_study(text: str, source: str = "<string>") -> Study:
             clash = set(combo) & set(d.get("fixed") or {})
             if clash:
                 raise StudyError(f"{where}: {sorted(clash)} both a factor and fixed")
-            values = dict(fixed)
+            values = dict(DEFAULTS)          # every run's row says its full operating point
+            values.update(fixed)
             values.update(combo)
             for name in values:
                 if name not in columns:

@@ -125,12 +125,35 @@ def connect(scheduler: Optional[str], workers: Optional[int], timeout_s: float, 
             client.close()
             raise SchedulerError(f"--scheduler {scheduler}: {n} workers after {timeout_s:g} s, "
                                  f"{min_workers} needed ({type(exc).__name__}); nothing was run") from None
+        _check_versions(client)
         return client, None
     n = workers or os.cpu_count() or 1
     cluster = distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
                                        dashboard_address=None, silence_logs=logging.ERROR)
     client = distributed.Client(cluster)
     return client, cluster
+
+
+def _worker_version() -> str:
+    from ..api import software_version
+    return software_version()
+
+
+def _check_versions(client) -> None:
+    """Warn (stderr) when a worker runs another version of the twin: its runs may differ."""
+    from ..api import software_version
+    mine = software_version()
+    try:
+        theirs = client.run(_worker_version)
+    except Exception as exc:  # noqa: BLE001 - e.g. a worker without mgs_twin: named, not fatal here
+        print(f"mgs study: could not ask the workers for their mgs_twin version ({type(exc).__name__}: "
+              f"{exc}); their runs fail if it is not installed there", file=sys.stderr)
+        return
+    other = {w: v for w, v in theirs.items() if v != mine}
+    if other:
+        print(f"mgs study: warning: {len(other)} workers run another mgs_twin version than this one "
+              f"({mine}): {', '.join(f'{w} {v}' for w, v in sorted(other.items())[:3])}; their runs may "
+              f"differ from this machine's", file=sys.stderr)
 
 
 def run_dask(client, store: StudyStore, runs: Sequence[RunSpec], progress: Progress, outcome: Outcome) -> None:

@@ -11,7 +11,9 @@ the same bytes on any worker, in any order.
 Columns, in order (:data:`META_COLUMNS`, then the parameters, then):
 
 * ``run`` (index in the design), ``run_key`` (the run's hash), ``design``;
-* the run's parameters: one column per factor and fixed value, plus
+* the run's parameters: ``speed_rpm``, ``load_nm``, ``crack``, ``controller``,
+  ``seed`` (always, defaults where the design does not set them), one column
+  per model parameter of the design (factor or fixed), plus
   ``duration_s`` [s], ``step_us`` [us], ``settle_s`` [s] and ``parameters``
   (the model overrides as JSON, the effective set being the software
   version's defaults with them; the manifest names that version);
