@@ -153,3 +153,21 @@ def test_every_row_has_the_full_operating_point_and_shipped_studies_are_valid():
     assert {p.stem for p in shipped} >= {"baseline", "crack_over_speed"}
     for p in shipped:
         assert load_study(p).runs
+
+
+def test_a_failing_run_is_named_kept_apart_and_retried_alone(tmp_path, capsys, monkeypatch):
+    """A run that fails (here: the gearbox's divergence guard at 1 um lateral travel) is named
+    with its parameters, its error kept; the runs that finished are kept and not run again."""
+    f = tmp_path / "fail.yaml"
+    f.write_text("name: fail\nduration_s: 0.3\ndiagnosis: none\ndesigns:\n  - factors:\n"
+                 "      gearbox.integrator.max_lateral: [0.01, 1.0e-6]\n")
+    log = tmp_path / "runs.log"
+    monkeypatch.setenv("MGS_STUDY_RUN_LOG", str(log))
+    out = tmp_path / "out"
+    assert main(["study", str(f), "--out", str(out), "--serial"]) == 1
+    err = capsys.readouterr().err
+    assert "run 1 (" in err and "max_lateral=1e-06" in err and "diverged" in err and "Traceback" not in err
+    assert len(list((out / "parts").iterdir())) == 1 and not (out / "table.parquet").exists()
+    assert "diverged" in next((out / "errors").iterdir()).read_text()
+    assert main(["study", str(f), "--out", str(out), "--serial"]) == 1
+    assert [line.split()[1] for line in log.read_text().splitlines()] == ["0", "1", "1"]
