@@ -118,6 +118,8 @@ def test_cli_refuses_bad_input_with_exit_2_and_writes_nothing(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "12 runs" in err and "--yes" in err
     assert not out.exists()
+    from mgs_twin.study.api import check_size
+    check_size(parse_study(big.read_text(), str(big)), max_runs=10, yes=True)     # --yes lets it run
     assert main(["study", str(tmp_path / "missing.yaml"), "--serial"]) == 2
     assert "missing.yaml" in capsys.readouterr().err
 
