@@ -18,7 +18,10 @@
                [-d/--delay S] [-p] [--qos-profile-overrides-path FILE] [--foxglove [PORT]]
                (services: rosbag2_interfaces, as ros2 bag play's; a .db3 bag too)
     mgs rerun BAG
-    mgs sweep [--out DIR] [--duration S]
+    mgs sweep [--out DIR] [--duration S] [--force] [--serial]   (runs the study ros2_ws/studies/baseline.yaml)
+    mgs study FILE.yaml [--out DIR] [--workers N | --scheduler ADDRESS | --serial] [--yes] ...
+    mgs study plot TABLE --x PARAM --y INDICATOR [--color PARAM] [-o PNG]
+    mgs study baselines TABLE --out DIR
     mgs paper [--out DIR] [--quick] [--duration S]      (mgs_twin/paper: the paper's study)
     mgs detectability [--out DIR] [--quick] [--table FILE]
     mgs scenarios
@@ -223,6 +226,11 @@ def _parser() -> argparse.ArgumentParser:
     s.add_argument("--duration", type=float, default=SWEEP_DURATION_S, metavar="S",
                    help="simulated seconds per run (the default made the shipped files)")
     s.add_argument("--force", action="store_true", help="overwrite the shipped baselines (no -o given)")
+    s.add_argument("--serial", action="store_true", help="every run in this process (default: a local Dask cluster)")
+
+    st = sub.add_parser("study", add_help=False, help="a design of batch-twin runs on Dask -> one Parquet table "
+                        "(mgs study --help; plot, baselines)")
+    st.add_argument("args", nargs=argparse.REMAINDER)
 
     sub.add_parser("scenarios", help="list the shipped scenarios")
     from mgs_twin.live.command import add_live_parsers
@@ -361,6 +369,8 @@ def main(argv: Optional[List[str]] = None) -> int:
     except RosArgsError as exc:
         print(f"mgs: {exc}", file=sys.stderr)
         return 2
+    if argv and argv[0] == "study":     # its own parser (mgs_twin/study/cli.py): pass everything on
+        argv = ["study", "--", *argv[1:]]
     try:
         a = _parser().parse_args(argv)
     except SystemExit as exc:        # --help (0) or a usage error argparse has printed (2)
@@ -415,6 +425,9 @@ def _dispatch(a) -> int:
         return _run(a)
     if a.verb == "up":
         return _up(a)
+    if a.verb == "study":
+        from mgs_twin.study.cli import main_study
+        return main_study(a.args)
     if a.verb in ("live", "rig-emulator"):
         from mgs_twin.live.command import main_live
         return main_live(a)
@@ -491,14 +504,15 @@ def _dispatch(a) -> int:
             print(format_rerun(rep))
             return 0 if rep.agrees else 1
         if a.verb == "sweep":
-            from mgs_twin.diagnosis.baselines import BASELINE_FILE, CALIBRATION_FILE, shipped_dir, sweep
+            from mgs_twin.diagnosis.baselines import BASELINE_FILE, CALIBRATION_FILE, shipped_dir
+            from mgs_twin.study.api import sweep     # the baseline study
             if a.out is None and not a.force:
                 there = [f for f in (BASELINE_FILE, CALIBRATION_FILE) if (shipped_dir() / f).exists()]
                 if there:
                     print(f"mgs sweep: would overwrite the shipped {', '.join(there)} in {shipped_dir()}: "
                           f"pass --force to regenerate them, or -o DIR to write elsewhere", file=sys.stderr)
                     return EXIT_BAD_INPUT
-            sweep(a.out or shipped_dir(), duration_s=a.duration)
+            sweep(a.out or shipped_dir(), duration_s=a.duration, serial=a.serial)
             return 0
     except (BagError, ValueError, FileNotFoundError) as exc:
         print(f"mgs {a.verb}: {exc}", file=sys.stderr)
