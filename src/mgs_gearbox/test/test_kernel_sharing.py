@@ -17,7 +17,7 @@ import pytest
 
 from mgs_gearbox import dynamics as dyn
 from mgs_gearbox.drivetrain import Drivetrain
-from mgs_gearbox.params import DrivetrainParams, MeshParams, input_bearing, output_bearing
+from mgs_gearbox.params import DrivetrainParams, input_bearing, output_bearing
 
 R = dataclasses.replace
 
