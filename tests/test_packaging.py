@@ -18,7 +18,7 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGES = ("mgs_controller", "mgs_motor", "mgs_gearbox", "mgs_monitor", "mgs_twin")
 #: Imported but not a pip distribution: built with CMake (scripts/setup.sh); package.xml only.
-NOT_ON_PIP = {"mgs_interfaces"}
+NOT_ON_PIP = {"mgs_interfaces", "rosbag2_interfaces"}
 #: Imported only by the pytest plugin (mgs_twin.testing.plugin): the "test" extra.
 EXTRAS = {"mgs_twin": {"pytest": "test"}}
 
@@ -105,7 +105,8 @@ def test_shipped_files_are_package_data_found_with_importlib_resources():
     from mgs_twin.shipped import KINDS, checkout_root, shipped_path
 
     assert checkout_root() == ROOT                 # the tests run from the checkout (editable)
-    for kind, found in zip(KINDS, (scenario_dir(), shipped_dir(), rigs_dir())):
+    from mgs_twin.study.api import baseline_study_file
+    for kind, found in zip(KINDS, (scenario_dir(), shipped_dir(), rigs_dir(), baseline_study_file().parent)):
         assert found == shipped_path(kind) == (ROOT / "ros2_ws" / kind).resolve()
         assert Path(str(resources.files("mgs_twin.shipped") / kind)).resolve() == found
     assert {"default", "cracked", "crack_growth"} <= set(available_scenarios())
@@ -116,7 +117,7 @@ def test_shipped_files_are_package_data_found_with_importlib_resources():
     packed = {p.resolve() for g in globs["mgs_twin.shipped"] for p in base.glob(g)}
     shipped = {p.resolve() for k in KINDS for p in (ROOT / "ros2_ws" / k).iterdir() if p.is_file()}
     assert packed == shipped
-    with pytest.raises(ValueError, match="choices: scenarios, baselines, rigs"):
+    with pytest.raises(ValueError, match="choices: scenarios, baselines, rigs, studies"):
         shipped_path("bags")
 
 

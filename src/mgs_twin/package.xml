@@ -15,6 +15,11 @@
   <exec_depend>python3-mcap-ros2-support</exec_depend>
   <exec_depend>python3-zstandard</exec_depend>
   <exec_depend>python3-lz4</exec_depend>
+  <exec_depend>python3-rosbags</exec_depend>
+  <exec_depend>python3-foxglove-sdk</exec_depend>
+  <exec_depend>python3-dask</exec_depend>
+  <exec_depend>python3-distributed</exec_depend>
+  <exec_depend>python3-pyarrow</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>rmw_fastrtps_cpp</exec_depend>
   <exec_depend>ament_index_python</exec_depend>
@@ -27,6 +32,7 @@
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>mgs_interfaces</exec_depend>
+  <exec_depend>rosbag2_interfaces</exec_depend>
   <exec_depend>mgs_controller</exec_depend>
   <exec_depend>mgs_motor</exec_depend>
   <exec_depend>mgs_gearbox</exec_depend>

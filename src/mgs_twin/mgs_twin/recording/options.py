@@ -39,9 +39,9 @@ def add_record_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("-s", "--storage", choices=("mcap",), default="mcap",
                    help="storage of the bag (ros2 bag record -s; default mcap, the only one written)")
     p.add_argument("-e", "--regex", metavar="RE",
-                   help="also record the topics containing a match of RE (ros2 bag record -e)")
+                   help="also record the topics containing a match of RE (ros2 bag record -e; default: none)")
     p.add_argument("-x", "--exclude-regex", metavar="RE",
-                   help="do not record the topics containing a match of RE")
+                   help="do not record the topics containing a match of RE (default: none)")
     p.add_argument("-b", "--max-bag-size", type=int, default=0, metavar="B",
                    help="split the bag before a file passes B bytes (default 0: no split)")
     p.add_argument("-d", "--max-bag-duration", type=float, default=0, metavar="S",

@@ -1,6 +1,6 @@
-"""What the project ships beside its code: scenarios, baselines, rig configs.
+"""What the project ships beside its code: scenarios, baselines, rig configs, study designs.
 
-The files live in the repository under ``ros2_ws/{scenarios,baselines,rigs}``
+The files live in the repository under ``ros2_ws/{scenarios,baselines,rigs,studies}``
 (where README and the docs name them); this package holds one symbolic link
 to each folder, and ``setup.py`` declares their files as package data of
 ``mgs_twin.shipped``.  So they are found one way, with
@@ -30,7 +30,7 @@ from typing import Optional
 __all__ = ["KINDS", "shipped_path", "checkout_root", "default_bags_root", "is_installed_copy"]
 
 #: The shipped folders (each a link to ``ros2_ws/<kind>`` in the repository).
-KINDS = ("scenarios", "baselines", "rigs")
+KINDS = ("scenarios", "baselines", "rigs", "studies")
 
 
 def shipped_path(kind: str) -> Path:

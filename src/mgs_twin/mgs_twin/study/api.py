@@ -19,7 +19,8 @@ def default_out(study: Study) -> Path:
 
 def baseline_study_file() -> Path:
     """The shipped baseline study (``ros2_ws/studies/baseline.yaml``): what ``mgs sweep`` runs."""
-    return Path(__file__).resolve().parents[4] / "ros2_ws" / "studies" / "baseline.yaml"
+    from ..shipped import shipped_path
+    return shipped_path("studies") / "baseline.yaml"
 
 
 def check_size(study: Study, max_runs: int = DEFAULT_MAX_RUNS, yes: bool = False) -> None:
