@@ -114,8 +114,14 @@ class Drivetrain:
         self._table_fn = mesh_table_fn
         tb0 = self.table(0.0)
         self.k_mean = float(np.mean(tb0[:, 0]))
-        self.linear_model = modes.linearise(self.P, self.BR, self.RC, self.RS, self.k_mean)
-        self.stability = modes.check_substep(self.linear_model, self.h)
+        # modes at the loaded static equilibrium, bearings cage-averaged (issue 15 item 3);
+        # the substep check covers the unloaded and the loaded linearisation
+        self.linear_model = modes.loaded_linear_model(self.P, self.BR, self.RC, self.RS,
+                                                      self.k_mean, params.modal_load_torque)
+        self.stability = max(
+            modes.check_substep(self.linear_model, self.h),
+            modes.check_substep(modes.loaded_linear_model(self.P, self.BR, self.RC, self.RS,
+                                                          self.k_mean, 0.0), self.h))
 
     # ---------------------------------------------------------------- tables
     def table(self, crack_depth: float) -> np.ndarray:
@@ -131,6 +137,7 @@ class Drivetrain:
                 from .mesh_table import mesh_table
                 from .tvms import CrackParams
                 kw = {} if self.params.crack_angle is None else {"angle": self.params.crack_angle}
+                kw["position"] = self.params.crack_position
                 mt = mesh_table(self._pair, CrackParams(depth_ratio=d, **kw),
                                 self.params.points_per_mesh_cycle)
                 k, sh = mt.k, mt.share

@@ -365,7 +365,14 @@ class DrivetrainParams:
     gear_pair: Optional[object] = field(default=None, metadata={
         "unit": "-", "source": "Table 1 via mgs_gearbox.geometry.GearPairParams"})
     crack_angle: Optional[float] = _f(None, "rad", "tvms.CrackParams default (physics.md: 45 deg)")
+    crack_position: str = _f("root_circle", "-",
+                             "tvms.CrackParams.position: 'root_circle' or 'tangent_30' "
+                             "(the fillet's 30 deg tangent section, paper Figs. 6-7; issue 15)")
     points_per_mesh_cycle: int = _f(64, "-", "mesh_table grid density (interpolated linearly)")
+    modal_load_torque: float = _f(5.0, "N*m",
+                                  "issue 15 item 3: brake torque of the loaded static equilibrium "
+                                  "at which Drivetrain.linear_model linearises the bearings "
+                                  "(cage-averaged); the shipped sweep's calibration point")
     gravity: float = _f(9.81, "m/s^2", "standard gravity (Eqs. 23-24 m g terms)")
     cage_rotation: bool = _f(True, "-", "Harsha 2005 roller-angle rotation with the cage")
     initial_speed: float = _f(0.0, "rad/s", "issue 4: initial motor speed (0 = at rest)")
@@ -382,6 +389,10 @@ class DrivetrainParams:
                              f"{self.points_per_mesh_cycle!r}: allowed range integer [4, 4096]")
         if self.crack_angle is not None:
             _check(self, "crack_angle", 0.0, math.pi / 2)
+        _check(self, "modal_load_torque", 0.0, 1e3)
+        if self.crack_position not in ("root_circle", "tangent_30"):
+            raise ValueError(f"DrivetrainParams.crack_position = {self.crack_position!r}: "
+                             f"must be 'root_circle' or 'tangent_30'")
 
 
 def describe(p, prefix: str = "") -> str:

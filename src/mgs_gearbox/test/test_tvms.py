@@ -47,7 +47,8 @@ def test_beam_terms_match_tian_closed_form():
     Tolerance 1e-6 relative: the 32-node Gauss rule against a sqrt(r - r_b)
     behaviour at the base circle gives ~1.5e-7.
     """
-    p = GearPairParams(z_pinion=30, z_gear=40, bore_pinion=0.01, bore_gear=0.01)
+    p = GearPairParams(z_pinion=30, z_gear=40, bore_pinion=0.01, bore_gear=0.01,
+                       root_form="involute")
     t = _tooth(p, "pinion")
     assert t.x_line is not None                     # has the straight flank
     E, nu, L = p.youngs_modulus, p.poisson, p.face_width
@@ -88,8 +89,11 @@ def test_beam_terms_match_tian_closed_form():
         assert ca[0] == pytest.approx(ta + sa, rel=1e-6)
 
 
-def test_quadrature_converged(p, g):
-    """32-node Gauss vs a 20000-point trapezoid of the same integrand: 1e-5 rel."""
+def test_quadrature_converged(g):
+    """32-node Gauss vs a 20000-point trapezoid of the same integrand: 1e-5 rel
+    (the involute extended to the root circle; the rack-generated tooth's
+    quadrature is checked in test_tvms_rack.py)."""
+    p = GearPairParams(root_form="involute")
     t = _tooth(p, "pinion")
     r_c = float(g.pinion_radius(g.L_N1P))
     cb, cs, ca, _ = t.compliance(np.array([r_c]), None)
@@ -114,8 +118,9 @@ def test_healthy_single_pair_against_iso_and_pe_literature(p, g):
     results for similar steel gears (Tian 2004; Chen & Shao 2011; Liang, Zuo &
     Pandey 2014) lie at about 0.6-1.2 of ISO, single-pair maxima of
     ~1.5-2.5e8 N/m for m = 2-3 mm, B = 16-25 mm.  Tolerance: the band
-    [0.6, 1.2] x ISO and the band [1.5e8, 2.5e8] N/m.  Measured: 2.18e8 N/m
-    (0.78 x ISO) with the default bores.
+    [0.6, 1.2] x ISO and the band [1.5e8, 2.5e8] N/m.  Measured: 2.38e8 N/m
+    (0.85 x ISO) with the default bores and the rack-generated root (2.18e8,
+    0.78 x ISO, with the involute extended to the root circle).
     """
     k_p = float(pair_stiffness(p, [g.L_N1P])[0])
     assert 0.6 <= k_p / (ISO_C_PRIME * p.face_width) <= 1.2
@@ -131,7 +136,8 @@ def test_healthy_mesh_stiffness_against_iso(p, g):
     """Mean mesh stiffness vs ISO 6336 c_gamma B = (0.75 eps + 0.25) c' B.
 
     ISO: (0.75 x 1.794 + 0.25) x 14 x 20 = 4.47e8 N/m.  Band [0.6, 1.2] x ISO
-    as above; measured mean 3.54e8 N/m (0.79 x ISO).
+    as above; measured mean 3.90e8 N/m (0.87 x ISO; 3.54e8 with the involute
+    extended to the root circle).
     """
     t = mesh_table(p, CrackParams(), 64)
     iso = (0.75 * g.contact_ratio + 0.25) * ISO_C_PRIME * p.face_width
