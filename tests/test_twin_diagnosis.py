@@ -29,6 +29,13 @@ def test_suspect_and_subsystem_of_rig_names():
     assert suspect_of("gear.ser_mesh1") == "gear (output shaft)"
     assert suspect_of("s3.sbfam_mesh1") == "shaft 3"
     assert suspect_of("vib.env_s2_o1") == "shaft 2"
+    # indicators.py's families name the mesh ("s1") before the shaft: the shaft decides
+    assert suspect_of("vib.env_s1_h3_pinion") == "pinion (input shaft)"
+    assert suspect_of("vib.sbfam_s1_h1_gear") == "gear (output shaft)"
+    assert suspect_of("vib.sbfam_s1_h2_s3") == "shaft 3"
+    assert suspect_of("vib.env_s1_h1_out") == "shaft out"
+    assert suspect_of("vib.nb4_s1_h2") == "pinion (input shaft)"
+    assert suspect_of("gear.nb4_s1_h2") == "gear (output shaft)"
     assert subsystem_of("s2.sbfam_mesh1") == "gear mesh" and subsystem_of("s2.fr_energy") == "shafts"
 
 

@@ -73,6 +73,10 @@ FAULT, LEVEL = "fault", "level"
 FAULT_STEMS = ("fm4", "na4", "m6a", "m8a", "nb4", "er", "res_", "sbfam_", "env_", "ser_mesh", "sb_db_mesh")
 _SHAFT_PREFIX = re.compile(r"^s(\d+)\.")
 _SHAFT_TOKEN = re.compile(r"(?:^|_)s(\d+)(?:_|$)")
+#: indicators.py's sideband-family names ``sbfam_<mesh>_h<h>_<shaft>``, ``env_<mesh>_h<h>_<shaft>``
+_FAMILY = re.compile(r"^(?:sbfam|env)_.+_h\d+_([^_]+)$")
+#: indicators.py's per-mesh names ``nb4_<mesh>_h<h>`` (no shaft in them)
+_MESH_ONLY = re.compile(r"^nb4_.+_h\d+$")
 
 
 def subsystem_of(name: str) -> Optional[str]:
@@ -110,8 +114,19 @@ def suspect_of(name: str) -> str:
     if m:
         return f"shaft {m.group(1)}"
     head, _, stem = name.partition(".")
+    fam = _FAMILY.match(stem)
+    if fam:   # sbfam_/env_<mesh>_h<h>_<shaft>: the shaft is the last token, not the mesh name
+        sh = fam.group(1)
+        if head == "gear" or sh == "gear":
+            return "gear (output shaft)"
+        if sh == "pinion":
+            return "pinion (input shaft)"
+        m = re.fullmatch(r"s(\d+)", sh)
+        return f"shaft {m.group(1) if m else sh}"
     if head == "gear" or "_gear" in stem:
         return "gear (output shaft)"
+    if _MESH_ONLY.match(stem):   # nb4_<mesh>_h<h>: the record (vib. = pinion) decides
+        return "pinion (input shaft)"
     m = _SHAFT_TOKEN.search(stem)
     if m:
         return f"shaft {m.group(1)}"
