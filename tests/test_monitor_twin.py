@@ -26,11 +26,13 @@ ALARM = ("WARN", "ERROR")
 
 #: Indicators whose steady-window mean rises strictly at every step 0 -> 25 -> 50 -> 75 %
 #: (measured, seed 0): the mesh-sideband family, on the pinion and on the gear angle.
-RISING = ("vib.ser_mesh1", "vib.ser_mesh2", "vib.ser_mesh3", "vib.sb_db_mesh1", "vib.sb_db_mesh2",
+RISING = ("vib.ser_mesh1", "vib.ser_mesh2", "vib.ser_mesh3", "vib.sb_db_mesh2",
           "vib.sb_db_mesh3", "gear.ser_mesh1", "gear.ser_mesh3", "gear.sb_db_mesh1", "gear.sb_db_mesh3")
 #: Rise from 25 % on but not between 0 and 25 % (the 25 % crack's change is below a
-#: window's scatter): the TSA-difference kurtosis family, dominated by the one cracked tooth.
-RISING_FROM_25 = ("vib.fm4", "vib.m6a", "vib.m8a")
+#: window's scatter): the TSA-difference kurtosis family, dominated by the one cracked tooth,
+#: and (since issue 15's stiffer rack-generated tooth root) vib.sb_db_mesh1: -44.308 dB
+#: healthy, -44.311 dB at 25 %, -40.15 at 50 %.
+RISING_FROM_25 = ("vib.fm4", "vib.m6a", "vib.m8a", "vib.sb_db_mesh1")
 #: Do not rise with depth: broadband energy and the mesh line itself (the crack moves
 #: energy into the sidebands), and every motor-current indicator (see the current test).
 FLAT = ("vib.rms", "vib.tsa_rms", "vib.mesh2_energy", "cur.sb_lower1_db", "iq.fr_db")
@@ -140,23 +142,24 @@ def test_the_current_carries_too_little_of_the_half_crack_for_any_detector():
     the start-up ramp; 1500 rpm, 5 N*m), against the default current sensor
     (monitoring.SensorNoise: 0.01 A white noise per phase).  Even the ideal
     detector, which knows the healthy and the cracked waveform sample by
-    sample (the matched filter), reaches only d' ≈ 3.1, P_D ≈ 0.5 at
+    sample (the matched filter), reaches only d' ≈ 3.9, P_D ≈ 0.8 at
     P_FA = 1e-3; the monitor's indicators, which know neither, are far below.
-    Measured: rms 1.63e-4 A per phase (-90 dB re the 4.9 A phase amplitude).
+    Measured: rms 2.06e-4 A per phase (-88 dB re the 4.9 A phase amplitude;
+    1.63e-4 A and d' 3.1 before issue 15's rack-generated root and 30° crack).
     """
     sig = current_signature(operating_scenario(1500, 5.0, 0.0, 2.0, 0), 0.5, t0_s=0.8, t1_s=2.0)
     sigma = DEFAULT_NOISE.current_std
-    assert sig.rms == pytest.approx(1.63e-4, rel=0.15)
-    assert sig.deflection(sigma) == pytest.approx(3.09, rel=0.15)
+    assert sig.rms == pytest.approx(2.06e-4, rel=0.15)
+    assert sig.deflection(sigma) == pytest.approx(3.91, rel=0.15)
     assert sig.detection_probability(sigma, 1e-3) < 0.9
-    # the sensor noise at which the ideal detector would meet P_D = 0.9 at P_FA = 1e-3: ~7 mA
+    # the sensor noise at which the ideal detector would meet P_D = 0.9 at P_FA = 1e-3: ~9 mA
     assert 0.005 < sig.largest_noise(1e-3, 0.9) < sigma
 
 
 @pytest.mark.xfail(strict=True, reason=(
     "issue 5's current-only target is beyond this twin's physics: the 50 % crack's signature in the "
-    "phase currents is 1.6e-4 A rms over the steady part of the first 2 s, and against the 0.01 A "
-    "sensor even the ideal (matched-filter) detector reaches only P_D 0.5 at P_FA 1e-3 (the test "
+    "phase currents is 2.1e-4 A rms over the steady part of the first 2 s, and against the 0.01 A "
+    "sensor even the ideal (matched-filter) detector reaches only P_D 0.8 at P_FA 1e-3 (the test "
     "above); the monitor's line indicators change by < 4e-5 A"))
 def test_half_depth_crack_alarms_from_current_alone_within_two_seconds():
     res = monitored_batch_run(operating_scenario(1500, 5.0, 0.5, 2.0, 0), _current_only_monitor(),

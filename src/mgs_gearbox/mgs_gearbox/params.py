@@ -365,9 +365,9 @@ class DrivetrainParams:
     gear_pair: Optional[object] = field(default=None, metadata={
         "unit": "-", "source": "Table 1 via mgs_gearbox.geometry.GearPairParams"})
     crack_angle: Optional[float] = _f(None, "rad", "tvms.CrackParams default (physics.md: 45 deg)")
-    crack_position: str = _f("root_circle", "-",
-                             "tvms.CrackParams.position: 'root_circle' or 'tangent_30' "
-                             "(the fillet's 30 deg tangent section, paper Figs. 6-7; issue 15)")
+    crack_position: str = _f("tangent_30", "-",
+                             "tvms.CrackParams.position: 'tangent_30' (the fillet's 30 deg "
+                             "tangent section, paper Figs. 6-7; issue 15) or 'root_circle'")
     points_per_mesh_cycle: int = _f(64, "-", "mesh_table grid density (interpolated linearly)")
     modal_load_torque: float = _f(5.0, "N*m",
                                   "issue 15 item 3: brake torque of the loaded static equilibrium "

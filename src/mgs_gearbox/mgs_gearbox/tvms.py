@@ -66,18 +66,20 @@ thickness h_b parallel to the centre line (Chen & Shao 2011).
 
 Crack (Section 2.5 with physics.md item 5; Chen & Shao 2011): a straight crack
 of depth q starts on the loaded flank at the section ``CrackParams.position``
-(``"root_circle"``: where the profile meets the root circle, as before;
-``"tangent_30"``: the fillet point whose tangent makes 30° with the centre
-line, the critical section of the 30° tangent method, paper Figs. 6-7 and
-ISO 6336-3) and runs into the tooth at angle θ to the centre line (Chen &
-Shao's ν), so its tip sits at half height h_c = y_t − q sin θ (y_t = half
+(``"tangent_30"``, default: the fillet point whose tangent makes 30° with the
+centre line, the critical section of the 30° tangent method, paper Figs. 6-7
+and ISO 6336-3, where the paper puts the crack; ``"root_circle"``: where the
+profile meets the root circle, as before issue 15 — with the rack-generated
+root that is the bottom of the fillet, where a crack of ratio 0.9 severs the
+tooth and one of 0.25 lowers the mesh stiffness by only 0.7 %) and runs into
+the tooth at angle θ to the centre line (Chen & Shao's ν), so its tip sits at half height h_c = y_t − q sin θ (y_t = half
 thickness at the start: 2.874 mm at the root circle, 2.186 mm at the 30°
 section).  Sections above the start with h_x ≥ h_c lose the part of the
 cracked side above h_c (sections below the start are intact):
 I_x = (h_c + h_x)³ B / 12, A_x = (h_c + h_x) B; sections with h_x < h_c are
 intact.  The fillet-foundation and Hertz terms are unchanged by the crack.
 Depth basis (physics.md item 7): ``basis="full"`` q = depth_ratio · 2 y_t
-(over the full root thickness, default), ``"half"`` q = depth_ratio · y_t.
+(over the full thickness at the start, default), ``"half"`` q = depth_ratio · y_t.
 When h_c < 0 (crack beyond the centre line) the same straight-line model is
 kept; a crack that would leave a section of zero thickness raises ValueError.
 
@@ -134,10 +136,11 @@ class CrackParams:
         "unit": "-", "source": "physics.md item 7: 'full' q = ratio*2*y_t, 'half' q = ratio*y_t"})
     tooth_index: int = field(default=0, metadata={
         "unit": "-", "source": "cracked pinion tooth, counted in mesh order from φ = 0"})
-    position: str = field(default="root_circle", metadata={
-        "unit": "-", "source": "issue 15 item 2: 'root_circle' = the crack starts where the "
-                               "fillet meets the root circle; 'tangent_30' = at the 30 deg "
-                               "tangent section of the fillet (paper Figs. 6-7, ISO 6336-3)"})
+    position: str = field(default="tangent_30", metadata={
+        "unit": "-", "source": "issue 15 item 2: 'tangent_30' (default) = at the 30 deg "
+                               "tangent section of the fillet, the critical section of the "
+                               "paper's Figs. 6-7 (ISO 6336-3); 'root_circle' = where the "
+                               "profile meets the root circle (the model before issue 15)"})
 
     def __post_init__(self):
         d = self.depth_ratio

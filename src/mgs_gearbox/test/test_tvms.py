@@ -164,12 +164,15 @@ def test_components_are_physical(p, g):
 
 def test_crack_depth_definition(p):
     t = _tooth(p, "pinion")
-    q, h_c, y_t = crack_depth(p, CrackParams(depth_ratio=0.5))
+    q, h_c, y_t = crack_depth(p, CrackParams(depth_ratio=0.5, position="root_circle"))
     assert y_t == pytest.approx(t.y_root, rel=1e-15)
     assert q == pytest.approx(0.5 * 2 * y_t, rel=1e-15)                # full basis
     assert h_c == pytest.approx(y_t - q * math.sin(math.radians(45)), rel=1e-12)
-    q2, _, _ = crack_depth(p, CrackParams(depth_ratio=0.5, basis="half"))
+    q2, _, _ = crack_depth(p, CrackParams(depth_ratio=0.5, basis="half", position="root_circle"))
     assert q2 == pytest.approx(0.5 * y_t, rel=1e-15)
+    # the default starts at the 30 deg tangent section: its half thickness is the reference
+    q3, h3, y3 = crack_depth(p, CrackParams(depth_ratio=0.5))
+    assert y3 == pytest.approx(2.186e-3, abs=1e-6) and q3 == pytest.approx(y3, rel=1e-15)
 
 
 def test_half_basis_equals_full_at_double_ratio(p, g):

@@ -295,11 +295,26 @@ def test_tangent_30_drop_against_root_circle(p):
     k0 = mesh_table(p, CrackParams(), 64).k.min()
     want = {0.25: (0.74, 2.05), 0.5: (8.54, 8.11), 0.75: (27.85, 20.99)}
     for d, (root, tan30) in want.items():
-        dr = 100 * (1 - mesh_table(p, CrackParams(depth_ratio=d), 64).k.min() / k0)
+        dr = 100 * (1 - mesh_table(p, CrackParams(depth_ratio=d, position="root_circle"),
+                                   64).k.min() / k0)
         dt = 100 * (1 - mesh_table(p, CrackParams(depth_ratio=d, position="tangent_30"),
                                    64).k.min() / k0)
         assert dr == pytest.approx(root, abs=0.05)
         assert dt == pytest.approx(tan30, abs=0.05)
-    q_r = crack_depth(p, CrackParams(depth_ratio=0.5))[0]
+    q_r = crack_depth(p, CrackParams(depth_ratio=0.5, position="root_circle"))[0]
     q_t = crack_depth(p, CrackParams(depth_ratio=0.5, position="tangent_30"))[0]
     assert q_t < q_r
+    assert CrackParams().position == "tangent_30"          # the paper's Fig. 7 (default)
+
+
+def test_deep_cracks_at_both_positions():
+    """The diagnosis's reference ladder goes to 0.9: at the 30 deg section a 0.95
+    crack still leaves every section (straight-crack model, h_c < 0 allowed); at
+    the root circle of the rack-generated tooth 0.9 severs it (ValueError naming
+    depth_ratio), one reason the default is the 30 deg section."""
+    g = gear_geometry(p := GearPairParams())
+    s = np.linspace(g.L_N1A, g.L_N1D, 9)
+    k = single_tooth_stiffness(p, s, "pinion", CrackParams(depth_ratio=0.95)).k
+    assert np.all(np.isfinite(k)) and np.all(k > 0)
+    with pytest.raises(ValueError, match="depth_ratio"):
+        single_tooth_stiffness(p, s, "pinion", CrackParams(depth_ratio=0.9, position="root_circle"))
