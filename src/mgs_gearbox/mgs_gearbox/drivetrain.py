@@ -114,14 +114,25 @@ class Drivetrain:
         self._table_fn = mesh_table_fn
         tb0 = self.table(0.0)
         self.k_mean = float(np.mean(tb0[:, 0]))
-        # modes at the loaded static equilibrium, bearings cage-averaged (issue 15 item 3);
-        # the substep check covers the unloaded and the loaded linearisation
-        self.linear_model = modes.loaded_linear_model(self.P, self.BR, self.RC, self.RS,
-                                                      self.k_mean, params.modal_load_torque)
+        # the substep check covers the unloaded linearisation and the loaded one (issue 15
+        # item 3) with 4 cage angles: |lambda|_max is the couplings' (6.2-6.4 kHz), the
+        # bearings do not set it, and the check stays cheap for every construction
+        self._linear_model = None
         self.stability = max(
-            modes.check_substep(self.linear_model, self.h),
+            modes.check_substep(modes.linearise(self.P, self.BR, self.RC, self.RS,
+                                                self.k_mean), self.h),
             modes.check_substep(modes.loaded_linear_model(self.P, self.BR, self.RC, self.RS,
-                                                          self.k_mean, 0.0), self.h))
+                                                          self.k_mean, params.modal_load_torque,
+                                                          n_cage=4), self.h))
+
+    @property
+    def linear_model(self):
+        """Modes at the loaded static equilibrium, bearings averaged over 32 cage angles
+        (``modes.loaded_linear_model`` at ``params.modal_load_torque``), computed once."""
+        if self._linear_model is None:
+            self._linear_model = modes.loaded_linear_model(
+                self.P, self.BR, self.RC, self.RS, self.k_mean, self.params.modal_load_torque)
+        return self._linear_model
 
     # ---------------------------------------------------------------- tables
     def table(self, crack_depth: float) -> np.ndarray:

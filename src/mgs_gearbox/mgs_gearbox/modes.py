@@ -20,9 +20,10 @@ same parameters the kernel uses, linearised
 * without the eccentricities (they add m e^2 ~ 1e-10 kg*m^2 to the inertias).
 
 ``Drivetrain.linear_model`` is the loaded, cage-averaged model at
-``DrivetrainParams.modal_load_torque``; the substep check (``check_substep``
-in ``Drivetrain.__init__``) takes the larger |lambda h| of it and of the
-unloaded one.  Checked against the kernel's free vibration about its own
+``DrivetrainParams.modal_load_torque`` (computed on first use); the substep
+check (``check_substep`` in ``Drivetrain.__init__``) takes the larger
+|lambda h| of the gravity-sag linearisation and the loaded one at 4 cage
+angles (|lambda|_max is the couplings', the bearings do not set it).  Checked against the kernel's free vibration about its own
 loaded static equilibrium (test_modes.py).
 
 RK4 is stable for a mode lambda when |lambda h| < 2.78 (conservative bound of
