@@ -43,6 +43,7 @@ stale or future stamp, two messages in one step, nothing within
 """
 from __future__ import annotations
 
+import struct
 import time
 from collections import deque
 from dataclasses import dataclass
@@ -55,7 +56,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rosgraph_msgs.msg import Clock as ClockMsg
 from std_msgs.msg import Float64
 
-from mgs_twin.wire.conversions import PORTS, time_msg
+from mgs_twin.wire.conversions import PORTS
 from mgs_twin.lockstep.protocol import LocalBus, ParticipantNode, data_qos, steady_clock
 from ..scenario import SCENARIO_PORTS
 from mgs_twin.lockstep.schedule import OperatingSchedule, ParticipantCore
@@ -68,6 +69,31 @@ CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=Re
 OPERATING_POINT_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                                  reliability=ReliabilityPolicy.RELIABLE,
                                  durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+_CLOCK_CDR = struct.Struct("<4siI")
+
+
+def clock_cdr(t_ns: int) -> bytes:
+    """``rosgraph_msgs/Clock`` = ``t_ns`` as CDR bytes (little-endian encapsulation, then
+    ``builtin_interfaces/Time``: int32 sec, uint32 nanosec), what ``serialize_message``
+    gives, without building a message object on the critical path of a step."""
+    return _CLOCK_CDR.pack(b"\x00\x01\x00\x00", t_ns // 1_000_000_000, t_ns % 1_000_000_000)
+
+
+def off_sim_time(nodes: Sequence[Node]) -> None:
+    """Switch the twin's own nodes of this process off ``use_sim_time``.
+
+    They never read their ROS clock (their timers run on the steady clock,
+    their messages carry the schedule's stamps), but each would subscribe
+    ``/clock``: one more delivery and Python callback in the twin's thread
+    for every step the gateway releases.  The recorder's own ``/clock``
+    subscription (what the bag records) is not the time source's and stays.
+    """
+    from rclpy.parameter import Parameter
+    for n in nodes:
+        if n.has_parameter("use_sim_time") and n.get_parameter("use_sim_time").value:
+            n.set_parameters([Parameter("use_sim_time", Parameter.Type.BOOL, False)])
 
 
 class BridgeModel:
@@ -274,7 +300,7 @@ class SimTimeGateway(Node):
             for pub in self._scalar_pubs.values():
                 pub.wait_for_all_acked(Duration(seconds=2.0))
             self._first_acked = True
-        self._clock_pub.publish(ClockMsg(clock=time_msg(t)))
+        self._clock_pub.publish(clock_cdr(t))
         self._send(self._after_clock, t)
         self._released_at = self._resent_at = time.monotonic()
         self.steps_released += 1
@@ -375,7 +401,7 @@ class SimTimeGateway(Node):
                             f"it hangs, stopped publishing, or does not run on /clock)")
         elif now - self._resent_at > self.clock_resend_s:
             # /clock is best-effort for rclpy's reader: a lost sample is sent again (same time: no jump)
-            self._clock_pub.publish(ClockMsg(clock=time_msg(t)))
+            self._clock_pub.publish(clock_cdr(t))
             self._resent_at = now
 
     def fail(self, name: str, message: str) -> None:

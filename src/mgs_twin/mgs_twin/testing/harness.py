@@ -332,7 +332,9 @@ class TwinHandle:
                                       lambda: None if self.twin is None else self.twin.coordinator, context=ctx)
         nodes.append(self.setpoints)
         if bus is not None:
+            from ..simtime.gateway import off_sim_time
             self.gateway.own_nodes |= {n.get_fully_qualified_name() for n in nodes}
+            off_sim_time(nodes)          # the gateway's /clock goes to the ordinary nodes only
         return nodes
 
     def _is_alive(self, name: str) -> Optional[str]:
