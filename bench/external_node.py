@@ -51,8 +51,19 @@ def batch_rtf(duration: float, step_us: int) -> float:
     return duration / (time.perf_counter() - t0)
 
 
+def _proc_cpu(pid: int) -> tuple:
+    """(CPU seconds of process ``pid``, voluntary context switches of its main thread)."""
+    with open(f"/proc/{pid}/stat") as f:
+        fields = f.read().rsplit(")", 1)[1].split()
+    cpu = (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+    with open(f"/proc/{pid}/task/{pid}/status") as f:
+        vol = next(int(line.split()[1]) for line in f if line.startswith("voluntary_ctxt_switches"))
+    return cpu, vol
+
+
 def twin_rtf(duration: float, step_us: int, trigger: str | None):
-    """(real-time factor, steps/s, share of wall time waiting for the node)."""
+    """(real-time factor, steps/s, share of wall time waiting for the node, share of wall time
+    the twin's thread computes, node process CPU / wall, node main-thread wake-ups per step)."""
     opts = dict(duration_s=duration, step_us=step_us, ports=("drivetrain",), record=True)
     if trigger is None:
         h = TwinHandle("default", replace={"controller": SameLawInProcess()}, **opts)
@@ -62,13 +73,19 @@ def twin_rtf(duration: float, step_us: int, trigger: str | None):
                                "-p", f"period:={step_us * 1e-6}"])
     try:
         h.start()
+        proc = h._procs.get("controller")
+        n0 = _proc_cpu(proc.pid) if proc is not None else (0.0, 0)
+        c0 = time.thread_time()
         t0 = time.perf_counter()
         h.run_until(duration)
         wall = time.perf_counter() - t0
+        busy = (time.thread_time() - c0) / wall
+        n1 = _proc_cpu(proc.pid) if proc is not None else (0.0, 0)
         wait = h.gateway.wait_s / wall if h.gateway is not None else 0.0
+        steps = duration / (step_us * 1e-6)
     finally:
         h.discard()
-    return duration / wall, duration / (step_us * 1e-6) / wall, wait
+    return duration / wall, steps / wall, wait, busy, (n1[0] - n0[0]) / wall, (n1[1] - n0[1]) / steps
 
 
 def main(argv=None) -> int:
@@ -80,6 +97,7 @@ def main(argv=None) -> int:
     a = ap.parse_args(argv)
     print(f"default scenario, {a.duration:g} s simulated per run, exchange step {a.step_us} us, "
           f"median of {a.repeat}; load average {os.getloadavg()[0]:.2f} at start")
+    batch_rtf(0.05, a.step_us)                     # warm-up: numba's cached kernels load
     ref = [batch_rtf(a.duration, a.step_us) for _ in range(a.repeat)]
     print(f"  machine reference: physics without ROS (run_batch)   {statistics.median(ref):6.2f} x real time  "
           f"({' '.join(f'{r:.2f}' for r in ref)})", flush=True)
@@ -88,9 +106,15 @@ def main(argv=None) -> int:
           f"x real time  ({' '.join(f'{r[0]:.2f}' for r in inproc)})", flush=True)
     ext = [twin_rtf(a.duration, a.step_us, a.trigger) for _ in range(a.repeat)]
     rtf = statistics.median(r[0] for r in ext)
+    med = lambda i, rows=ext: statistics.median(r[i] for r in rows)  # noqa: E731
     print(f"  twin, ordinary {a.trigger}-driven rclpy node on /clock     {rtf:6.2f} x real time  "
-          f"({' '.join(f'{r[0]:.2f}' for r in ext)}); {statistics.median(r[1] for r in ext):.0f} steps/s; "
-          f"waiting for the node {100 * statistics.median(r[2] for r in ext):.0f} % of wall time", flush=True)
+          f"({' '.join(f'{r[0]:.2f}' for r in ext)}); {med(1):.0f} steps/s; "
+          f"from release to answer {100 * med(2):.0f} % of wall time", flush=True)
+    per_step = lambda share, rows: 1e6 * share / med(1, rows)  # noqa: E731 - share of wall -> us a step
+    print(f"    where the time goes: the twin's thread computes {per_step(med(3), ext):.0f} us a step "
+          f"({100 * med(3):.0f} % of wall time; in process {per_step(med(3, inproc), inproc):.0f} us), "
+          f"the node's process {per_step(med(4), ext):.0f} us of CPU a step, its main thread sleeps "
+          f"{med(5):.2f} times a step", flush=True)
     print(f"  ratio ordinary node / in process: {rtf / statistics.median(r[0] for r in inproc):.2f}; "
           f"issue 13 (>= 1x at 1 ms): {'met' if rtf >= 1.0 else 'NOT met'}; load average "
           f"{os.getloadavg()[0]:.2f} at end")
