@@ -1,21 +1,29 @@
 """Real-time factor of the twin with one ordinary ROS node in the loop (issue 13).
 
     .venv/bin/python bench/external_node.py [--duration 4] [--step-us 1000] [--repeat 3]
-                                            [--trigger timer|message]
+                                            [--nodes timer message timer-events]
 
 The twin (drive and gearbox physics, the recorder, the test probe: the
 ``mgs_twin`` fixture's twin) steps the default scenario with its speed
-controller replaced by ``examples/sim_time_pi_timer.py`` (or the
-subscription-driven ``sim_time_pi_subscriber.py``), an unmodified rclpy node
-in its own process on ``/clock`` (docs/external-nodes.md).  Printed, each the
-median of ``--repeat`` runs, all measured in this run:
+controller replaced by an unmodified rclpy node in its own process on
+``/clock`` (docs/external-nodes.md): ``examples/sim_time_pi_timer.py``
+(timer-driven), ``examples/sim_time_pi_subscriber.py`` (subscription-driven),
+both on rclpy's default SingleThreadedExecutor, and, as an extra row, the
+timer node's class on the EventsExecutor (``bench/events_executor_node.py``).
+Printed, each the median of ``--repeat`` runs, each beside the machine-speed
+reference measured just before it:
 
 * machine-speed reference: the same physics stepped without ROS
   (``schedule.run_batch``), simulated s per wall s;
 * the same twin with the same PI law in the twin's process (no external node);
-* the twin with the ordinary node: real-time factor (simulated s per wall s
-  from the first step to the end, start-up excluded), steps/s, and the share
-  of wall time the twin waited for the node.
+* the twin with each ordinary node: real-time factor (simulated s per wall s
+  from the end of the first step to the end: start-up, discovery and the
+  first release, which waits for the node's acknowledgements, excluded),
+  steps/s; where the time goes: CPU of the twin's thread and of the node's
+  process per step, how often the node's main thread sleeps per step, the
+  median wall time of a step and the share of wall time spent in steps
+  longer than three medians (on a loaded machine: the processes waiting for
+  a CPU).
 
 Issue 13: >= 1x real time at the 1 ms exchange with one external node.
 """
@@ -26,6 +34,7 @@ import os
 import statistics
 import sys
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 os.environ.setdefault("ROS_LOG_DIR", os.path.join(os.path.dirname(__file__), "..", "build", "ros_log"))
@@ -39,16 +48,27 @@ from mgs_twin.simtime import OrdinaryNode  # noqa: E402
 from mgs_twin.testing import TwinHandle  # noqa: E402
 from test_sim_time_pi import SameLawInProcess  # noqa: E402
 
-SCRIPTS = {"timer": ROOT / "examples" / "sim_time_pi_timer.py",
-           "message": ROOT / "examples" / "sim_time_pi_subscriber.py"}
+#: node -> (script, trigger): the two examples (rclpy's default executor) and the timer one on the
+#: EventsExecutor (an extra row, bench/events_executor_node.py)
+NODES = {"timer": (ROOT / "examples" / "sim_time_pi_timer.py", "timer"),
+         "message": (ROOT / "examples" / "sim_time_pi_subscriber.py", "message"),
+         "timer-events": (ROOT / "bench" / "events_executor_node.py", "timer")}
+LABELS = {"timer": "twin + ordinary timer-driven node",
+          "message": "twin + ordinary subscription-driven node",
+          "timer-events": "twin + timer node on the EventsExecutor"}
 
 
-def batch_rtf(duration: float, step_us: int) -> float:
+def batch_rtf(duration: float, step_us: int, cpu: list | None = None) -> float:
+    """Simulated s per wall s of the physics without ROS; appends its CPU per step [us] to ``cpu``."""
     sc = load_scenario("default").with_overrides(duration_s=duration, step_us=step_us)
     models = [SameLawInProcess(), *build_models(["motor", "gearbox"], sc)]
+    c0 = time.thread_time()
     t0 = time.perf_counter()
     run_batch(models, sc, keep=())
-    return duration / (time.perf_counter() - t0)
+    wall = time.perf_counter() - t0
+    if cpu is not None:
+        cpu.append(1e6 * (time.thread_time() - c0) / (duration / (step_us * 1e-6)))
+    return duration / wall
 
 
 def _proc_cpu(pid: int) -> tuple:
@@ -61,31 +81,52 @@ def _proc_cpu(pid: int) -> tuple:
     return cpu, vol
 
 
-def twin_rtf(duration: float, step_us: int, trigger: str | None):
-    """(real-time factor, steps/s, share of wall time waiting for the node, share of wall time
-    the twin's thread computes, node process CPU / wall, node main-thread wake-ups per step)."""
+@dataclass
+class Run:
+    """One timed run (start-up and the first step excluded)."""
+
+    rtf: float               # simulated s per wall s
+    steps_per_s: float
+    twin_cpu_us: float       # CPU of the twin's thread per step [us]
+    node_cpu_us: float       # CPU of the node's process per step [us] (0 without a node)
+    node_sleeps: float       # voluntary context switches of the node's main thread per step
+    period_us: float         # median wall time between two releases [us] (0 without a node)
+    stall_share: float       # share of wall time in steps longer than 3 median periods
+
+
+def twin_run(duration: float, step_us: int, node: str | None) -> Run:
+    """The twin with the PI law in process (``node=None``) or the node ``node`` (a key of NODES)."""
     opts = dict(duration_s=duration, step_us=step_us, ports=("drivetrain",), record=True)
-    if trigger is None:
+    if node is None:
         h = TwinHandle("default", replace={"controller": SameLawInProcess()}, **opts)
     else:
+        script, trigger = NODES[node]
         h = TwinHandle("default", replace={"controller": OrdinaryNode(node="pi", trigger=trigger)}, **opts)
-        h.spawn("controller", [sys.executable, str(SCRIPTS[trigger]), "--ros-args", "-p", "use_sim_time:=true",
+        h.spawn("controller", [sys.executable, str(script), "--ros-args", "-p", "use_sim_time:=true",
                                "-p", f"period:={step_us * 1e-6}"])
     try:
-        h.start()
+        h.step(1)              # start-up: discovery, the first release (it waits for the node's acks)
+        if h.gateway is not None:
+            h.gateway.trace = []
         proc = h._procs.get("controller")
         n0 = _proc_cpu(proc.pid) if proc is not None else (0.0, 0)
         c0 = time.thread_time()
         t0 = time.perf_counter()
         h.run_until(duration)
         wall = time.perf_counter() - t0
-        busy = (time.thread_time() - c0) / wall
+        cpu = time.thread_time() - c0
         n1 = _proc_cpu(proc.pid) if proc is not None else (0.0, 0)
-        wait = h.gateway.wait_s / wall if h.gateway is not None else 0.0
-        steps = duration / (step_us * 1e-6)
+        steps = round(duration / (step_us * 1e-6)) - 1
+        period = stall = 0.0
+        if h.gateway is not None and len(h.gateway.trace) > 2:
+            gaps = [b - a for a, b in zip(h.gateway.trace, h.gateway.trace[1:])]
+            period = statistics.median(gaps)
+            stall = sum(g for g in gaps if g > 3 * period) / wall
     finally:
         h.discard()
-    return duration / wall, steps / wall, wait, busy, (n1[0] - n0[0]) / wall, (n1[1] - n0[1]) / steps
+    return Run(rtf=steps * step_us * 1e-6 / wall, steps_per_s=steps / wall, twin_cpu_us=1e6 * cpu / steps,
+               node_cpu_us=1e6 * (n1[0] - n0[0]) / steps, node_sleeps=(n1[1] - n0[1]) / steps,
+               period_us=1e6 * period, stall_share=stall)
 
 
 def main(argv=None) -> int:
@@ -93,31 +134,44 @@ def main(argv=None) -> int:
     ap.add_argument("--duration", type=float, default=4.0, help="simulated seconds per run")
     ap.add_argument("--step-us", type=int, default=1000, help="exchange step [us]")
     ap.add_argument("--repeat", type=int, default=3, help="runs per configuration (median printed)")
-    ap.add_argument("--trigger", choices=sorted(SCRIPTS), default="timer")
+    ap.add_argument("--nodes", nargs="+", choices=sorted(NODES), default=["timer", "message", "timer-events"],
+                    help="ordinary nodes to measure (default: all)")
     a = ap.parse_args(argv)
     print(f"default scenario, {a.duration:g} s simulated per run, exchange step {a.step_us} us, "
-          f"median of {a.repeat}; load average {os.getloadavg()[0]:.2f} at start")
+          f"median of {a.repeat}; {os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.2f} at start")
     batch_rtf(0.05, a.step_us)                     # warm-up: numba's cached kernels load
-    ref = [batch_rtf(a.duration, a.step_us) for _ in range(a.repeat)]
-    print(f"  machine reference: physics without ROS (run_batch)   {statistics.median(ref):6.2f} x real time  "
-          f"({' '.join(f'{r:.2f}' for r in ref)})", flush=True)
-    inproc = [twin_rtf(a.duration, a.step_us, None) for _ in range(a.repeat)]
-    print(f"  twin, the PI law in the twin's process               {statistics.median(r[0] for r in inproc):6.2f} "
-          f"x real time  ({' '.join(f'{r[0]:.2f}' for r in inproc)})", flush=True)
-    ext = [twin_rtf(a.duration, a.step_us, a.trigger) for _ in range(a.repeat)]
-    rtf = statistics.median(r[0] for r in ext)
-    med = lambda i, rows=ext: statistics.median(r[i] for r in rows)  # noqa: E731
-    print(f"  twin, ordinary {a.trigger}-driven rclpy node on /clock     {rtf:6.2f} x real time  "
-          f"({' '.join(f'{r[0]:.2f}' for r in ext)}); {med(1):.0f} steps/s; "
-          f"from release to answer {100 * med(2):.0f} % of wall time", flush=True)
-    per_step = lambda share, rows: 1e6 * share / med(1, rows)  # noqa: E731 - share of wall -> us a step
-    print(f"    where the time goes: the twin's thread computes {per_step(med(3), ext):.0f} us a step "
-          f"({100 * med(3):.0f} % of wall time; in process {per_step(med(3, inproc), inproc):.0f} us), "
-          f"the node's process {per_step(med(4), ext):.0f} us of CPU a step, its main thread sleeps "
-          f"{med(5):.2f} times a step", flush=True)
-    print(f"  ratio ordinary node / in process: {rtf / statistics.median(r[0] for r in inproc):.2f}; "
-          f"issue 13 (>= 1x at 1 ms): {'met' if rtf >= 1.0 else 'NOT met'}; load average "
-          f"{os.getloadavg()[0]:.2f} at end")
+
+    def ref() -> float:
+        return statistics.median(batch_rtf(a.duration, a.step_us) for _ in range(a.repeat))
+
+    def row(label: str, runs, r: float) -> None:
+        med = lambda f: statistics.median(getattr(x, f) for x in runs)  # noqa: E731
+        print(f"  {label:44s} {med('rtf'):5.2f} x real time ({' '.join(f'{x.rtf:.2f}' for x in runs)}), "
+              f"{med('steps_per_s'):5.0f} steps/s; reference {r:.2f} x (ratio {med('rtf') / r:.2f}); "
+              f"load {os.getloadavg()[0]:.1f}", flush=True)
+        line = f"      twin's thread {med('twin_cpu_us'):4.0f} us CPU a step"
+        if runs[0].period_us:
+            line += (f"; node's process {med('node_cpu_us'):4.0f} us CPU a step, its main thread sleeps "
+                     f"{med('node_sleeps'):.2f} times a step; median step {med('period_us'):4.0f} us "
+                     f"({a.step_us / med('period_us'):.2f} x real time), steps > 3 medians "
+                     f"{100 * med('stall_share'):.0f} % of wall time")
+        print(line, flush=True)
+
+    cpu: list = []
+    r0 = statistics.median(batch_rtf(a.duration, a.step_us, cpu) for _ in range(a.repeat))
+    print(f"  {'machine reference: physics without ROS':44s} {r0:5.2f} x real time (run_batch), "
+          f"{statistics.median(cpu):.0f} us CPU a step", flush=True)
+    results = {}
+    inproc = [twin_run(a.duration, a.step_us, None) for _ in range(a.repeat)]
+    row("twin, the PI law in the twin's process", inproc, ref())
+    for n in a.nodes:
+        results[n] = [twin_run(a.duration, a.step_us, n) for _ in range(a.repeat)]
+        row(LABELS[n], results[n], ref())
+    for n in a.nodes:
+        rtf = statistics.median(x.rtf for x in results[n])
+        print(f"  issue 13 (>= 1x at 1 ms, one ordinary node), {n}: {'met' if rtf >= 1.0 else 'NOT met'} "
+              f"({rtf:.2f} x)")
+    print(f"  load average {os.getloadavg()[0]:.2f} at end")
     return 0
 
 

@@ -216,6 +216,7 @@ class SimTimeGateway(Node):
         self.own_nodes: set = set()          # fully qualified names of the twin's nodes (not ordinary)
         self.steps_released = 0
         self.wait_s = 0.0                    # wall time spent waiting for the nodes' outputs
+        self.trace: Optional[List[float]] = None   # a list: the wall time [s] of every release (bench/)
         self._timer = self.create_timer(0.05, self._tick, clock=steady_clock())
 
     # -- wiring ----------------------------------------------------------------------
@@ -304,6 +305,8 @@ class SimTimeGateway(Node):
         self._send(self._after_clock, t)
         self._released_at = self._resent_at = time.monotonic()
         self.steps_released += 1
+        if self.trace is not None:
+            self.trace.append(self._released_at)
 
     def _scalar_value(self, port: str, t: int, sched: OperatingSchedule) -> float:
         for b in self.bridges.values():
