@@ -67,32 +67,37 @@ def test_settles_to_the_speed_step_and_rides_a_load_step(mgs_twin, kind):
 
 class SameLawInProcess:
     """The nodes' PI law as an in-process participant (mgs_twin/lockstep/model.py), with the
-    ordinary-node timing: the output of step 0 is the initial command."""
+    ordinary-node timing: the output of step 0 is the initial command; with ``period_steps``
+    = N it computes at the steps k = j N (j >= 1) only, with the period N dt [s] in the
+    integral, and holds its last command in between (``OrdinaryNode(period_steps=N)``)."""
 
     name = "controller"
     inputs = ("drivetrain", "speed_ref")
     outputs = ("command",)
 
-    def __init__(self):
+    def __init__(self, period_steps: int = 1):
         wc = 20.0
         self.kp = wc * 0.063 / 0.7875
         self.ki = self.kp * wc / 4.0
+        self.n = period_steps
 
     def initial_state(self):
-        return 0.0
+        return 0.0, 0.0            # integral [A], last command i_q* [A]
 
     def initial_outputs(self, state):
         return {"command": CurrentCommand(iq_ref=0.0)}
 
-    def step(self, integral, inputs, t_ns, dt_ns):
-        if t_ns == 0:
-            return integral, {"command": CurrentCommand(iq_ref=0.0)}
+    def step(self, state, inputs, t_ns, dt_ns):
+        integral, iq = state
+        k = t_ns // dt_ns
+        if k == 0 or k % self.n:
+            return state, {"command": CurrentCommand(iq_ref=iq)}
         error = inputs["speed_ref"] - inputs["drivetrain"].motor_speed
         unlimited = self.kp * error + integral
         iq = min(max(unlimited, -25.0), 25.0)
         if iq == unlimited or error * (unlimited - iq) < 0.0:
-            integral += self.ki * 0.001 * error
-        return integral, {"command": CurrentCommand(iq_ref=iq)}
+            integral += self.ki * (self.n * dt_ns / 1e9) * error      # the period [s], as the node has it
+        return (integral, iq), {"command": CurrentCommand(iq_ref=iq)}
 
 
 def digest(twin):
@@ -120,3 +125,30 @@ def test_runs_are_identical_and_equal_the_same_law_in_process(mgs_twin):
     ref.run_until(0.3)
     hashes["in process"] = digest(ref)
     assert len(set(hashes.values())) == 1, hashes
+
+
+def test_a_5_ms_timer_node_at_the_1_ms_exchange_is_waited_for_every_fifth_step(mgs_twin):
+    """OrdinaryNode(period_steps=5): the twin waits for the node only at t = 5, 10, ... ms and
+    holds its command in between; the run equals the same law computed every fifth step in process."""
+    decl = OrdinaryNode(node="pi_speed_controller", period_steps=5)
+    twin = mgs_twin("default", replace={"controller": decl}, ports=("drivetrain", "command"), duration_s=0.8,
+                    record=False)
+    twin.spawn("controller", [sys.executable, str(NODES["timer"][0]), "--ros-args", "-p", "use_sim_time:=true",
+                              "-p", "period:=0.005"])
+    twin.run_until(0.6)
+    twin.set_speed(1200.0)
+    twin.run_until(0.8)
+    iq = twin.collect("command", 0.0, 0.8)["iq_ref"]
+    # applied from t_{k+1}: zero over [0, 6 ms), then the node's answer at t_k = 5, 10, ... ms from t_{k+1},
+    # held over five steps: the command stamped t_k changes only where k - 1 is one of the node's steps
+    assert list(iq[:6]) == [0.0] * 6 and iq[6] != 0.0
+    changed = [k for k in range(1, len(iq)) if iq[k] != iq[k - 1]]
+    assert all((k - 1) % 5 == 0 for k in changed), changed
+    assert len(changed) > 20, changed         # out of saturation, every answer moves it
+    assert twin.gateway.wait_s > 0 and twin.gateway.steps_released == 799
+    ref = mgs_twin("default", replace={"controller": SameLawInProcess(period_steps=5)},
+                   ports=("drivetrain", "command"), duration_s=0.8, record=False)
+    ref.run_until(0.6)
+    ref.set_speed(1200.0)
+    ref.run_until(0.8)
+    assert digest(twin) == digest(ref)

@@ -66,6 +66,17 @@ def test_a_node_that_stops_is_named_within_5_s(mgs_twin, mode, after):
     assert waited < 5.0, f"named after {waited:.1f} s"
 
 
+def test_a_node_that_answers_between_its_declared_steps_is_named(mgs_twin):
+    # declared a 5-step period, its timer fires every step: its answer at t = 1 ms is not one of its steps
+    decl = OrdinaryNode(node="misbehaving_controller", inputs=("drivetrain",), period_steps=5)
+    twin = mgs_twin("default", replace={"controller": decl}, physics="trivial", ports=("command",), record=False,
+                    duration_s=0.5)
+    twin.spawn("controller", [sys.executable, str(NODE), "--mode", "ok", *SIM])
+    with pytest.raises(TwinError, match=r"misbehaving_controller.*published on /mgs/controller/command at "
+                                        r"t = 0\.001000 s, which is not one of its steps: declared period_steps=5"):
+        twin.run_until(0.05)
+
+
 def test_a_subscription_node_stamping_with_now_needs_the_message_trigger(mgs_twin):
     good = start(mgs_twin, "now", trigger="message")
     good.run_until(0.05)
@@ -98,6 +109,10 @@ def test_bad_declarations_are_refused(mgs_twin):
         mgs_twin("default", replace={"controller": OrdinaryNode(trigger="sometimes")})
     with pytest.raises(HarnessError, match="unknown ports"):
         mgs_twin("default", replace={"controller": OrdinaryNode(outputs=("torque",))})
+    with pytest.raises(HarnessError, match=r"period_steps must be an integer >= 1 .* got 0"):
+        mgs_twin("default", replace={"controller": OrdinaryNode(period_steps=0)})
+    with pytest.raises(HarnessError, match=r"period_steps=5 needs trigger='timer'"):
+        mgs_twin("default", replace={"controller": OrdinaryNode(period_steps=5, trigger="message")})
     with pytest.raises(HarnessError, match="cannot be mixed"):
         mgs_twin("default", replace={"controller": "ordinary", "motor": "external"})
 

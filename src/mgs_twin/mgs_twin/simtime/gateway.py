@@ -202,6 +202,15 @@ class SimTimeGateway(Node):
         timer_ports = [p for d in self.decls.values() if d.trigger == "timer" for p in d.inputs]
         self._before_clock = [p for p in self.gated_ports if p in timer_ports]
         self._after_clock = [p for p in self.gated_ports if p not in timer_ports]
+        # a node with period_steps N gets its inputs at its steps only: rclpy takes one message per
+        # subscription and wait, so inputs of the steps between would still be queued when its timer fires
+        self._port_period: Dict[str, int] = {}
+        for p in self.gated_ports:
+            periods = {n: d.period_steps for n, d in self.decls.items() if p in d.inputs}
+            if len(set(periods.values())) > 1:
+                raise SimTimeError(f"ordinary nodes {sorted(periods)} read {PORTS[p].topic} with different "
+                                   f"period_steps {periods}: nodes that share an input topic share their period")
+            self._port_period[p] = next(iter(periods.values()))
         self._subs = {}
         for name, d in self.decls.items():
             for p in d.outputs:
@@ -209,6 +218,7 @@ class SimTimeGateway(Node):
                     PORTS[p].msg_type, PORTS[p].topic,
                     lambda data, name=name, p=p: self._on_output(name, p, data), qos, raw=True)
         self._got: Dict[str, Dict[str, Any]] = {n: {} for n in self.decls}
+        self._last: Dict[str, Dict[str, Any]] = {}     # the outputs each node's bridge holds (period_steps)
         self._accepted: Dict[Tuple[str, str], int] = {}
         self._released_at = 0.0
         self._resent_at = 0.0
@@ -223,7 +233,9 @@ class SimTimeGateway(Node):
     def add_bridge(self, bridge: BridgeNode) -> None:
         self.bridges[bridge.core.name] = bridge
         # step 0 is not released: the node's outputs over it are the initial outputs
-        bridge.core.offer(REPLY, 0, bridge.core.model.initial_outputs(None))
+        initial = bridge.core.model.initial_outputs(None)
+        self._last[bridge.core.name] = dict(initial)
+        bridge.core.offer(REPLY, 0, initial)
 
     def topic(self, port: str) -> str:
         return f"{self._ns}/{PORTS[port].topic}"
@@ -307,6 +319,19 @@ class SimTimeGateway(Node):
         self.steps_released += 1
         if self.trace is not None:
             self.trace.append(self._released_at)
+        # nodes whose period is several steps: between their steps the bridge holds their last outputs
+        # (last: the next release may follow from inside a bridge's loop, after this one is complete)
+        for name, d in self.decls.items():
+            if not d.due(k):
+                held = self._last[name]
+                self._got[name] = dict(held)
+                bridge = self.bridges[name]
+                try:
+                    bridge.core.offer(REPLY, t, dict(held))
+                except ValueError as exc:
+                    self.fail(name, f"{self.label(name)}: {exc}")
+                    return
+                bridge._run()
 
     def _scalar_value(self, port: str, t: int, sched: OperatingSchedule) -> float:
         for b in self.bridges.values():
@@ -315,7 +340,10 @@ class SimTimeGateway(Node):
         return float(sched.value(port, t))
 
     def _send(self, ports: Sequence[str], t: int) -> None:
+        k = t // self.dt_ns
         for p in ports:
+            if k % self._port_period[p]:
+                continue                 # between the steps of the nodes that read it (the next send drops it)
             q = self._held[p]
             while q and q[0][0] < t:
                 q.popleft()
@@ -333,10 +361,12 @@ class SimTimeGateway(Node):
             return
         k = self.released_k
         t = k * self.dt_ns
-        if stamp == t and k > 0 and port not in self._got[name]:
+        decl = self.decls[name]
+        if stamp == t and decl.due(k) and port not in self._got[name]:
             self._got[name][port] = value
             self._accepted[(name, port)] = stamp
-            if len(self._got[name]) == len(self.decls[name].outputs):
+            if len(self._got[name]) == len(decl.outputs):
+                self._last[name] = dict(self._got[name])
                 self.wait_s += time.monotonic() - self._released_at
                 bridge = self.bridges[name]
                 try:
@@ -358,6 +388,12 @@ class SimTimeGateway(Node):
         elif k == 0:
             self.fail(name, f"{head} published on {topic} (stamp {stamp * 1e-9:.6f} s) before the twin's first "
                             f"step at t = {self.dt_ns * 1e-9:.6f} s: publish only when your timer or input fires")
+        elif 0 < stamp <= t and stamp % self.dt_ns == 0 and not decl.due(stamp // self.dt_ns):
+            n = decl.period_steps      # (between its steps the twin does not wait: /clock may be further on)
+            self.fail(name, f"{head} published on {topic} at t = {stamp * 1e-9:.6f} s, which is not one of its "
+                            f"steps: "
+                            f"declared period_steps={n} (a timer of {n * self.dt_ns * 1e-9:g} s, answering at "
+                            f"t = {n * self.dt_ns * 1e-9:g} s, {2 * n * self.dt_ns * 1e-9:g} s, ...)")
         elif stamp == t:
             self.fail(name, f"{head} published twice on {topic} in the step at t = {t * 1e-9:.6f} s: "
                             f"one message per step and output")

@@ -44,6 +44,16 @@ class OrdinaryNode:
     step_timeout_s : float
         Wall time [s] the twin waits for the node's outputs of one step before
         the run fails naming the node and the topic.
+    period_steps : int
+        The node's period in exchange steps N (its timer period N dt, e.g. a
+        5 ms controller at a 1 ms exchange: 5).  The twin waits for its
+        outputs only at its steps k = j N (j >= 1) and holds the last ones in
+        between (zero-order hold); ``/clock`` advances every step, its inputs
+        are sent at its steps only (rclpy takes one message per subscription
+        and wait: inputs of the steps between would still be queued when its
+        timer fires).  Timer-driven nodes only (a subscription-driven node
+        answers every input it gets); nodes that share an input topic share
+        their period.
     """
 
     node: str = ""
@@ -51,6 +61,7 @@ class OrdinaryNode:
     outputs: Optional[Tuple[str, ...]] = None
     trigger: str = "timer"
     step_timeout_s: float = 2.0
+    period_steps: int = 1
 
     def resolved(self, default_inputs: Sequence[str], default_outputs: Sequence[str]) -> "OrdinaryNode":
         """This declaration with the ports filled in, checked."""
@@ -60,6 +71,13 @@ class OrdinaryNode:
         if not (isinstance(self.step_timeout_s, (int, float)) and self.step_timeout_s > 0):
             raise SimTimeError(f"ordinary node {self.node or '?'}: step_timeout_s must be > 0 [s], "
                                f"got {self.step_timeout_s!r}")
+        n = self.period_steps
+        if isinstance(n, bool) or not isinstance(n, int) or n < 1:
+            raise SimTimeError(f"ordinary node {self.node or '?'}: period_steps must be an integer >= 1 "
+                               f"(its period in exchange steps), got {n!r}")
+        if n > 1 and self.trigger != "timer":
+            raise SimTimeError(f"ordinary node {self.node or '?'}: period_steps={n} needs trigger='timer' "
+                               f"(a subscription-driven node answers every input it gets, at every step)")
         ins = tuple(self.inputs if self.inputs is not None else default_inputs)
         outs = tuple(self.outputs if self.outputs is not None else default_outputs)
         from mgs_twin.wire.conversions import PORTS
@@ -70,6 +88,10 @@ class OrdinaryNode:
         if not outs:
             raise SimTimeError(f"ordinary node {self.node or '?'}: no outputs: the twin would have nothing "
                                f"to wait for")
-        return OrdinaryNode(self.node, ins, outs, self.trigger, float(self.step_timeout_s))
+        return OrdinaryNode(self.node, ins, outs, self.trigger, float(self.step_timeout_s), n)
+
+    def due(self, k: int) -> bool:
+        """Whether the node computes at exchange step k (k >= 1: step 0 is never released)."""
+        return k >= 1 and k % self.period_steps == 0
 
 

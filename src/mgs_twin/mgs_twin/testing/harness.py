@@ -677,7 +677,9 @@ def _replaced_by(handle: "TwinHandle") -> str:
         if _is_builtin(m):
             continue
         if name in handle.ordinary:
-            what = f"ordinary ROS node {handle.ordinary[name].node or '?'} (sim-time lock-step)"
+            d = handle.ordinary[name]
+            every = f", every {d.period_steps} steps" if d.period_steps > 1 else ""
+            what = f"ordinary ROS node {d.node or '?'} (sim-time lock-step{every})"
         elif name in handle.external:
             what = "a lock-step participant in another process"
         else:
