@@ -191,8 +191,14 @@ class TwinHandle:
             if record:
                 self.listeners["recorder"] = rec_ports
             if self.ordinary and self.external:
-                raise HarnessError(f"ordinary nodes {sorted(self.ordinary)} and lock-step participants in other "
-                                   f"processes {sorted(self.external)} cannot be mixed in one twin")
+                raise HarnessError(
+                    f"ordinary nodes {sorted(self.ordinary)} and lock-step participants in other processes "
+                    f"{sorted(self.external)} cannot be mixed in one twin: the sim-time gateway releases each "
+                    f"step's inputs to the ordinary nodes and needs every participant's outputs in this process "
+                    f"(its LocalBus) to hold them back until /clock reaches their step, and a participant in "
+                    f"another process publishes on its topics directly. Run {sorted(self.external)} in this "
+                    f"process (replace= with its model, or the twin's own), or as ordinary nodes too "
+                    f"(OrdinaryNode())")
             self.wiring = wire(models, self.listeners)   # WiringError names port and models
             self.models = models
             self.port_table = {m.name: (tuple(m.inputs), tuple(m.outputs)) for m in models}
