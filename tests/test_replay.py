@@ -541,3 +541,47 @@ def test_cli_remap_in_a_child_process(live, domain_id):
     assert f"{STATE} -> {new}: {n}" in out
     assert "remap rule" not in err, err
     assert len(sink.got[new]) == n and sink.got[STATE] == []
+
+
+def test_ros_args_are_applied_by_replay(live, domain_id):
+    """``mgs replay ... --ros-args -r OLD:=NEW -r __ns:=/NS -p rate:=X``: the remap is the player's
+    own (checked against the bag, reported), the player node lives in /NS, the rate is its parameter."""
+    rep, scenario, bag_dir = live
+    new = "/ros_args/state"
+    n = len([m for m in read_messages(bag_dir, topics=[STATE])])
+    sink = _Sink(domain_id, [STATE, new], types={new: "mgs_interfaces/msg/DrivetrainState"})
+    seen = set()
+
+    def player_seen():
+        seen.update(sink.node.get_node_names_and_namespaces())
+        return ("mgs_player", "/replay_ns") in seen
+
+    try:
+        proc = subprocess.Popen([sys.executable, "-m", "mgs_twin.cli", "replay", str(bag_dir), "--topics", STATE,
+                                 "--wait-for-subscribers", "20", "--domain", str(domain_id),
+                                 "--ros-args", "-r", f"{STATE}:={new}", "-r", "__ns:=/replay_ns",
+                                 "-p", "mgs_player:rate:=5.0"],
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=_child_env())
+        assert sink.spin_until(lambda: player_seen() and len(sink.got[new]) == n and proc.poll() is not None, 60)
+        out, err = proc.communicate(timeout=30)
+        sink.spin_until(lambda: False, 0.2)
+    finally:
+        sink.close()
+    assert proc.returncode == 0, err
+    assert f"{STATE} -> {new}: {n}" in out and "not applied" not in err, (out, err)
+    assert len(sink.got[new]) == n and sink.got[STATE] == []
+    assert ("mgs_player", "/replay_ns") in seen
+    # 0.7 s of bag at rate 5: 0.14 s of playing, against 0.7 s at the default rate 1
+    wall = sink.got[new][-1][0] - sink.got[new][0][0]
+    assert wall < 0.5, f"played over {wall:.2f} s: the rate parameter was not applied"
+
+
+def test_bad_ros_args_of_replay_are_named(live, capsys):
+    rep, scenario, bag_dir = live
+    for ros, words in [(["-p", "nosuch:=1"], "has no parameter 'nosuch'; its parameters: ['rate']"),
+                       (["-p", "rate:=fast"], "rate is a float, got 'fast'"),
+                       (["-r", "/no/such:=/x"], "no topic /no/such is in the bag"),
+                       (["-r", "motor:/a:=/b"], "mgs replay has one node, /mgs_player")]:
+        assert cli.main(["replay", str(bag_dir), "--topics", STATE, "--ros-args", *ros]) == 2, ros
+        err = capsys.readouterr().err
+        assert words in err, (ros, err)

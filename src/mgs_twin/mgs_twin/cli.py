@@ -271,7 +271,7 @@ def main(argv: Optional[List[str]] = None) -> int:
     except SystemExit as exc:        # --help (0) or a usage error argparse has printed (2)
         return exc.code if isinstance(exc.code, int) else 2
     a.ros_args = ros
-    if not ros.empty and a.verb != "run":
+    if not ros.empty and a.verb not in ("run", "replay"):
         # accepted everywhere (scripts pass them through); applied by mgs run, by mgs up per node (its file)
         print(f"mgs {a.verb}: --ros-args accepted but not applied (mgs run applies them; mgs up takes "
               f"params and remaps per node in its file)", file=sys.stderr)
@@ -357,13 +357,16 @@ def _dispatch(a) -> int:
             return 0
         if a.verb == "replay":
             from mgs_twin.recording.replay import PlayOptions, format_report, replay_bag
-            opts = PlayOptions(rate=a.rate, clock_hz=a.clock, clock_each_message=a.clock_topics_all,
-                               topics=a.topics, remap=a.remap, loop=a.loop,
+            from mgs_twin.rosparams.args import replay_ros_args
+            ros_rate, ros_remap, ros_ns, ros_rcl = replay_ros_args(a.ros_args)
+            opts = PlayOptions(rate=a.rate if ros_rate is None else ros_rate, clock_hz=a.clock,
+                               clock_each_message=a.clock_topics_all,
+                               topics=a.topics, remap=[*(a.remap or []), *ros_remap], loop=a.loop,
                                start_offset_s=a.start_offset, playback_duration_s=a.playback_duration,
                                playback_until_s=a.playback_until, start_paused=a.start_paused,
                                wait_for_subscribers_s=a.wait_for_subscribers,
                                wait_for_all_acked_s=a.wait_for_all_acked)
-            played = replay_bag(a.bag, opts, domain_id=a.domain)
+            played = replay_bag(a.bag, opts, domain_id=a.domain, namespace=ros_ns, rcl_args=ros_rcl)
             print(format_report(played), flush=True)
             return 1 if played.unconfirmed else 0
         if a.verb == "rerun":

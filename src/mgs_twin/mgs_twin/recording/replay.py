@@ -348,8 +348,8 @@ class Player(Node):
     the services need an executor spinning this node in another thread."""
 
     def __init__(self, bag_dir, options: PlayOptions = PlayOptions(), *, context=None,
-                 node_name: str = "mgs_player", log: Callable[[str], None] = print):
-        super().__init__(node_name, context=context)
+                 node_name: str = "mgs_player", log: Callable[[str], None] = print, namespace: str = ""):
+        super().__init__(node_name, namespace=namespace, context=context)
         self.declare_parameter("rate", float(options.rate))
         self.bag_dir = Path(bag_dir)
         self.options = options
@@ -667,8 +667,13 @@ def playback_span(bag, options: PlayOptions, bag_dir) -> Tuple[int, int]:
 
 def replay_bag(bag_dir, options: PlayOptions = PlayOptions(), *, domain_id: Optional[int] = None,
                node_name: str = "mgs_player", log: Callable[[str], None] = print,
-               on_ready: Optional[Callable[[object], None]] = None) -> PlayReport:
+               on_ready: Optional[Callable[[object], None]] = None, namespace: str = "",
+               rcl_args: Sequence[str] = ()) -> PlayReport:
     """Play ``bag_dir`` in a private rclpy context (the CLI's ``mgs replay``).
+
+    ``namespace`` is the player node's (its services; the bag's topics are
+    absolute, as with ``ros2 bag play --ros-args -r __ns:=...``); ``rcl_args``
+    (``--log-level`` ...) go to ``rclpy.init`` after a ``--ros-args``.
 
     The player's services are served from a background executor thread while
     this thread publishes; Ctrl-C stops cleanly.  ``on_ready(player)`` is
@@ -690,12 +695,13 @@ def replay_bag(bag_dir, options: PlayOptions = PlayOptions(), *, domain_id: Opti
     ctx = rclpy.Context()
     # args=[]: rcl would otherwise read the command line, where an OLD:=NEW of --remap
     # is a (deprecated) global remap rule of its own
-    rclpy.init(args=[], context=ctx, **({} if domain_id is None else {"domain_id": domain_id}))
+    args = ["mgs", "--ros-args", *rcl_args] if rcl_args else []
+    rclpy.init(args=args, context=ctx, **({} if domain_id is None else {"domain_id": domain_id}))
     player = None
     executor = None
     spinner = None
     try:
-        player = Player(bag_dir, options, context=ctx, node_name=node_name, log=log)
+        player = Player(bag_dir, options, context=ctx, node_name=node_name, log=log, namespace=namespace)
         executor = SingleThreadedExecutor(context=ctx)
         executor.add_node(player)
         done = threading.Event()

@@ -6,6 +6,6 @@ parameter files (``/**`` and node names) into the participants' overrides;
 :mod:`.declare` declares a model's parameter dataclass as read-only ROS
 parameters with descriptors (unit, range, source).
 """
-from .args import RosArgs, RosArgsError, split_ros_args
+from .args import RosArgs, RosArgsError, node_parameters, split_ros_args
 
-__all__ = ["RosArgs", "RosArgsError", "split_ros_args"]
+__all__ = ["RosArgs", "RosArgsError", "node_parameters", "split_ros_args"]

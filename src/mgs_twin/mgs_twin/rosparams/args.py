@@ -109,3 +109,76 @@ def split_ros_args(argv: Sequence[str]) -> Tuple[List[str], RosArgs]:
         if i < len(argv) and argv[i] == "--":
             i += 1
     return rest, ros
+
+
+def node_parameters(ros: RosArgs, node: str, known: Dict[str, type], namespace: str = "") -> Dict[str, Any]:
+    """The parameters ``--ros-args`` sets for the one node ``node`` of a command (``mgs replay``'s
+    player): ``--params-file`` entries for ``/**``, ``node`` or its fully qualified name, then
+    ``-p [node:]NAME:=VALUE`` in order; ``known`` maps each parameter it has to its type.
+
+    Raises
+    ------
+    RosArgsError
+        An unknown name or a value of the wrong type, naming it, its source and the node's
+        parameters.
+    """
+    fq = f"{namespace.rstrip('/')}/{node}" if namespace else f"/{node}"
+    names = {node, fq, fq.lstrip("/"), "/**", "**"}
+    found: List[Tuple[str, str, Any]] = []          # (source, name, value)
+    for path in ros.params_files:
+        try:
+            raw = yaml.safe_load(path.read_text()) or {}
+        except (OSError, yaml.YAMLError) as exc:
+            raise RosArgsError(f"--ros-args --params-file {path}: cannot be read as YAML: {exc}") from None
+        if not isinstance(raw, dict):
+            raise RosArgsError(f"--ros-args --params-file {path}: an rcl parameter file maps node names "
+                               f"to ros__parameters")
+        for key, block in raw.items():
+            if str(key) not in names:
+                continue
+            if not isinstance(block, dict) or set(block) != {"ros__parameters"}:
+                raise RosArgsError(f"--ros-args --params-file {path}: {key}: expected exactly one key "
+                                   f"'ros__parameters'")
+            for name, value in (block["ros__parameters"] or {}).items():
+                found.append((f"--params-file {path}: {key}", str(name), value))
+    for n, name, value in ros.params:
+        if n is None or n in names:
+            found.append((f"-p {n + ':' if n else ''}{name}", name, value))
+        else:
+            raise RosArgsError(f"--ros-args -p {n}:{name}: this command has one node, {fq}")
+    out: Dict[str, Any] = {}
+    for where, name, value in found:
+        if name == "use_sim_time":
+            continue
+        if name not in known:
+            raise RosArgsError(f"--ros-args {where}: {fq} has no parameter {name!r}; its parameters: "
+                               f"{sorted(known)}")
+        want = known[name]
+        if want is float and isinstance(value, int) and not isinstance(value, bool):
+            value = float(value)
+        if not isinstance(value, want) or isinstance(value, bool) != (want is bool):
+            raise RosArgsError(f"--ros-args {where}: {name} is a {want.__name__}, got {value!r}")
+        out[name] = value
+    return out
+
+
+def replay_ros_args(ros: RosArgs, node: str = "mgs_player") -> Tuple[Optional[float], List[str], str, List[str]]:
+    """What ``mgs replay`` applies of ``--ros-args``: (the player's ``rate`` from ``-p`` or a
+    ``--params-file``, or None; topic remaps ``FROM:=TO`` for the player's ``--remap`` (checked
+    against the bag and reported as those are); the player node's namespace from ``-r __ns:=``
+    ("" if none); the pass-through options for rclpy).
+
+    Raises
+    ------
+    RosArgsError
+        A parameter the player does not have, a value of the wrong type, a remap for another node.
+    """
+    ns = ros.namespace or ""
+    params = node_parameters(ros, node, {"rate": float}, namespace=ns)
+    fq = f"{ns.rstrip('/')}/{node}"
+    remaps = []
+    for n, a, b in ros.remaps:
+        if n is not None and n not in (node, fq, fq.lstrip("/")):
+            raise RosArgsError(f"--ros-args -r {n}:{a}:={b}: mgs replay has one node, {fq}")
+        remaps.append(f"{a}:={b}")
+    return params.get("rate"), remaps, ns, list(ros.passthrough)
