@@ -74,6 +74,15 @@ def test_mgs_run_refuses_bad_ros_args_before_anything_runs(capsys):
     assert "'-q' is not an argument the twin takes" in capsys.readouterr().err
 
 
+def test_mgs_live_refuses_bad_ros_args_before_waiting_for_the_rig(capsys):
+    # no rig runs here: had it waited for one, the error would be that the rig is not there
+    from mgs_twin.cli import main
+    assert main(["live", "--duration", "1", "--no-bag", "--ros-args", "-p", "gearbox:mesh.nothing:=1.0"]) == 2
+    assert "--ros-args -p: gearbox.mesh.nothing: unknown field; fields of" in capsys.readouterr().err
+    assert main(["live", "--duration", "1", "--no-bag", "--ros-args", "-r", "__ns:=/elsewhere"]) == 2
+    assert "mgs live keeps the twin in /mgs" in capsys.readouterr().err
+
+
 @pytest.mark.ros
 def test_mgs_run_applies_ros_args_and_the_nodes_declare_their_parameters(tmp_path, capsys):
     import os

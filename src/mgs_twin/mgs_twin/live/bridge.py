@@ -967,23 +967,37 @@ class LiveReport:
 def run_live(config: RigConfig, *, bag_dir: Optional[Path] = None, record: bool = True,
              duration_s: float = 0.0, domain_id: Optional[int] = None, wait_s: float = 15.0,
              lag_warn_s: float = 0.25, rig_timeout_s: float = RIG_TIMEOUT_S,
-             log: Callable[[str], None] = print) -> LiveReport:
+             log: Callable[[str], None] = print, ros_args=None) -> LiveReport:
     """Run the twin beside the rig ``config`` for ``duration_s`` of wall time (0: until
     Ctrl-C); see the module docstring.  Raises LiveError / RigConfigError at start-up.
     A rig silent for ``rig_timeout_s`` ends the run as failed ("A rig that goes silent").
-    The run holds its ROS domain (:mod:`mgs_twin.guard.domain_lock`)."""
+    The run holds its ROS domain (:mod:`mgs_twin.guard.domain_lock`).  ``ros_args``
+    (:class:`mgs_twin.rosparams.RosArgs`): remaps and pass-through options go to every node
+    (``rclpy.init``), ``-p``/``--params-file`` set the twin's models' parameters as for
+    ``mgs run`` (checked before anything starts)."""
     from mgs_twin.guard.domain_lock import describe_run, domain_lock
     from mgs_twin.guard.inputs import effective_domain
     if not (math.isfinite(rig_timeout_s) and rig_timeout_s > 0):
         raise LiveError(f"--rig-timeout {rig_timeout_s!r} s must be positive")
+    if ros_args is not None and ros_args.namespace not in (None, "/mgs"):
+        raise LiveError(f"--ros-args -r __ns:={ros_args.namespace}: mgs live keeps the twin in /mgs "
+                        f"(the rig's topics are described in its config)")
+    if ros_args is not None and not ros_args.empty:      # a bad parameter is refused before anything runs
+        from mgs_twin.rosparams.files import overrides_from_ros_args
+        from mgs_twin.scenario import load_scenario
+        try:
+            overrides_from_ros_args(ros_args, load_scenario("default"))
+        except ValueError as exc:         # ParameterError, ScenarioError: named
+            raise LiveError(str(exc)) from None
     run = describe_run(f"live run beside rig {config.name!r} (mgs live)", bag=bag_dir if record else "none")
     with domain_lock(effective_domain(domain_id), run):
         return _run_live(config, bag_dir=bag_dir, record=record, duration_s=duration_s, domain_id=domain_id,
-                         wait_s=wait_s, lag_warn_s=lag_warn_s, rig_timeout_s=rig_timeout_s, log=log)
+                         wait_s=wait_s, lag_warn_s=lag_warn_s, rig_timeout_s=rig_timeout_s, log=log,
+                         ros_args=ros_args)
 
 
 def _run_live(config: RigConfig, *, bag_dir, record, duration_s, domain_id, wait_s, lag_warn_s,
-              rig_timeout_s, log) -> LiveReport:
+              rig_timeout_s, log, ros_args=None) -> LiveReport:
     from mgs_twin.api import ALL_PORTS, _params_yaml, software_version
     from mgs_twin.lockstep.protocol import DEFAULT_WINDOW_STEPS
     from mgs_twin.diagnosis.monitor_node import MonitorNode
@@ -1007,7 +1021,9 @@ def _run_live(config: RigConfig, *, bag_dir, record, duration_s, domain_id, wait
 
     from rclpy.experimental import EventsExecutor
     context = rclpy.Context()
-    rclpy.init(context=context, **({} if domain_id is None else {"domain_id": domain_id}))
+    rcl = ros_args.rcl_args() if ros_args is not None else []
+    rclpy.init(context=context, **({} if domain_id is None else {"domain_id": domain_id}),
+               **({"args": rcl} if rcl else {}))
     executor = EventsExecutor(context=context)
     bridge = RigBridgeNode(config, rig_monitor(config), context=context, lag_warn_s=lag_warn_s,
                            writer_getter=writer)
@@ -1029,7 +1045,15 @@ def _run_live(config: RigConfig, *, bag_dir, record, duration_s, domain_id, wait
         listeners = {"monitor": MONITOR_PORTS}
         if record:
             listeners["recorder"] = ALL_PORTS
-        spec = TwinSpec(scenario=scenario, physics="full", listeners=listeners, window_steps=DEFAULT_WINDOW_STEPS)
+        parameters = {}
+        if ros_args is not None and not ros_args.empty:
+            from mgs_twin.rosparams.files import overrides_from_ros_args
+            try:
+                parameters = overrides_from_ros_args(ros_args, scenario)
+            except ValueError as exc:
+                raise LiveError(str(exc)) from None
+        spec = TwinSpec(scenario=scenario, physics="full", listeners=listeners, window_steps=DEFAULT_WINDOW_STEPS,
+                        parameters=parameters)
         metadata = {"scenario": scenario.text, "scenario_source": scenario.source,
                     "parameters": _params_yaml(scenario), "software_version": software_version(),
                     "physics": "full", "layout": "one process (mgs live)"}

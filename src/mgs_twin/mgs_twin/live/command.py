@@ -86,7 +86,8 @@ def main_live(a) -> int:
         if not a.duration >= 0:
             raise RigConfigError(f"--duration must be >= 0, got {a.duration}")
         rep = run_live(config, bag_dir=a.bag, record=not a.no_bag, duration_s=a.duration,
-                       domain_id=a.domain, wait_s=a.wait, lag_warn_s=a.lag_warn, rig_timeout_s=a.rig_timeout)
+                       domain_id=a.domain, wait_s=a.wait, lag_warn_s=a.lag_warn, rig_timeout_s=a.rig_timeout,
+                       ros_args=getattr(a, "ros_args", None))
     except (RigConfigError, LiveError, FileExistsError, DomainInUseError) as exc:
         print(f"mgs live: {exc}", file=sys.stderr)
         return 2
