@@ -126,3 +126,18 @@ def test_mgs_run_keeps_discovery_on_this_host_unless_asked(tmp_path):
     out = [subprocess.run([sys.executable, "-c", code, "run", "--no-bag", *extra], env=env, capture_output=True,
                           text=True, timeout=120).stdout for extra in ([], ["--discovery", "subnet"])]
     assert "RANGE LOCALHOST" in out[0] and "RANGE SUBNET" in out[1], out
+
+
+@pytest.mark.ros
+def test_mgs_run_puts_the_twin_under_the_namespace_given_by_ns(tmp_path):
+    """``--ros-args -r __ns:=/twin_b``: every twin topic under /twin_b (the bag says so), /clock and
+    /diagnostics absolute; --topics names the namespace's topics."""
+    from mgs_twin.bag import info
+    from mgs_twin.cli import main
+    bag = tmp_path / "bag"
+    assert main(["run", "--duration", "0.05", "--bag", str(bag), "--exclude-topics", "/twin_b/gearbox/vibration",
+                 "--ros-args", "-r", "__ns:=/twin_b"]) == 0
+    topics = set(info(bag).topics)
+    assert {"/twin_b/controller/command", "/twin_b/motor/state", "/twin_b/gearbox/state", "/clock"} <= topics
+    assert not [t for t in topics if t.startswith("/mgs/")] and "/twin_b/gearbox/vibration" not in topics, topics
+    assert info(bag).topics["/twin_b/gearbox/state"].message_count == 51

@@ -133,8 +133,11 @@ def run_twin(scenario: Scenario, *, bag_dir: Optional[Path] = None, record: bool
              parameters: Optional[Dict[str, Dict[str, Any]]] = None,
              topics: Optional[List[str]] = None,
              exclude_topics: Optional[List[str]] = None,
-             rcl_args: Optional[List[str]] = None) -> RunReport:
+             rcl_args: Optional[List[str]] = None, namespace: str = "mgs") -> RunReport:
     """Run the twin over ROS 2 with recorder and monitor; print progress via ``log``.
+
+    ``namespace``: the twin's nodes and topics live under ``/<namespace>``
+    (``--ros-args -r __ns:=/NS``; ``/clock`` and ``/diagnostics`` stay absolute).
 
     ``topics`` / ``exclude_topics``: record only these / all but these
     (:func:`select_recorded_topics`; checked before any node starts).  The
@@ -161,11 +164,11 @@ def run_twin(scenario: Scenario, *, bag_dir: Optional[Path] = None, record: bool
         return _run_twin(scenario, bag_dir=bag_dir, record=record, processes=processes, rate=rate,
                          domain_id=domain_id, compression=compression, log=log, timeout_s=timeout_s,
                          parameters=parameters, topics=topics, exclude_topics=exclude_topics,
-                         rcl_args=rcl_args)
+                         rcl_args=rcl_args, namespace=namespace.strip("/") or "mgs")
 
 
 def _run_twin(scenario: Scenario, *, bag_dir, record, processes, rate, domain_id, compression, log,
-              timeout_s, parameters, topics, exclude_topics, rcl_args) -> RunReport:
+              timeout_s, parameters, topics, exclude_topics, rcl_args, namespace="mgs") -> RunReport:
     from .guard import interrupt
     from mgs_twin.lockstep.protocol import DEFAULT_WINDOW_STEPS
     from mgs_twin.diagnosis.monitor_node import MonitorNode
@@ -178,10 +181,10 @@ def _run_twin(scenario: Scenario, *, bag_dir, record, processes, rate, domain_id
     if topics is not None or exclude_topics is not None:
         if not record:
             raise ValueError("--topics / --exclude-topics choose what is recorded: not with --no-bag")
-        selected = select_recorded_topics(topics, exclude_topics)
+        selected = select_recorded_topics(topics, exclude_topics, namespace)
     from mgs_twin.wire.conversions import PORTS
     rec_ports = ALL_PORTS if selected is None else tuple(
-        p for p in ALL_PORTS if f"/mgs/{PORTS[p].topic}" in selected)
+        p for p in ALL_PORTS if f"/{namespace}/{PORTS[p].topic}" in selected)
     # a recorder that writes no per-step topic still paces the run on one (it writes none of it)
     rec_listen = rec_ports or ("drivetrain",)
     if record:
@@ -191,7 +194,8 @@ def _run_twin(scenario: Scenario, *, bag_dir, record, processes, rate, domain_id
             raise FileExistsError(f"bag folder {bag_dir} exists and is not a folder: choose another --bag")
         if bag_dir.exists() and any(bag_dir.iterdir()):
             raise FileExistsError(f"bag folder {bag_dir} exists and is not empty: choose another --bag")
-    spec = TwinSpec(scenario=scenario, physics="full", listeners=listeners, parameters=parameters or {})
+    spec = TwinSpec(scenario=scenario, physics="full", listeners=listeners, parameters=parameters or {},
+                    namespace=namespace)
     metadata = {"scenario": scenario.text, "scenario_source": scenario.source,
                 "parameters": _params_yaml(scenario, parameters),
                 "parameter_overrides": yaml.safe_dump(parameters or {}, sort_keys=False),
@@ -202,14 +206,15 @@ def _run_twin(scenario: Scenario, *, bag_dir, record, processes, rate, domain_id
     made: Dict[str, Any] = {}
 
     def extra_nodes(ctx):
-        nodes = [MonitorNode(context=ctx, dt_ns=scenario.step_ns, noise=SensorNoise(seed=scenario.seed))]
+        nodes = [MonitorNode(context=ctx, dt_ns=scenario.step_ns, noise=SensorNoise(seed=scenario.seed),
+                             namespace=namespace)]
         made["monitor"] = nodes[0]
-        made["state"] = PortProbe(("drivetrain",), context=ctx, name="state_probe")
+        made["state"] = PortProbe(("drivetrain",), context=ctx, name="state_probe", namespace=namespace)
         nodes.append(made["state"])
         if record:
             made["recorder"] = RecorderNode(bag_dir, rec_listen, metadata=metadata, context=ctx,
                                             dt_ns=scenario.step_ns, compression=compression,
-                                            topics=selected)
+                                            topics=selected, namespace=namespace)
             nodes.append(made["recorder"])
         return nodes
 

@@ -160,9 +160,6 @@ def _run(a) -> int:
         ros = a.ros_args
         parameters = load_rcl_file(a.params, scenario) if a.params else {}   # --params: the rcl format
         parameters = overrides_from_ros_args(ros, scenario, base=parameters) or None
-        if ros.namespace not in (None, "/mgs"):
-            raise ScenarioError(f"--ros-args -r __ns:={ros.namespace}: mgs run keeps the twin in /mgs "
-                                f"(another namespace is not supported yet)")
         if ros.rcl_args() and a.processes:
             raise ScenarioError("--ros-args remaps apply to the twin's process: not with --processes")
     except (ScenarioError, ParameterError) as exc:
@@ -176,7 +173,8 @@ def _run(a) -> int:
     try:
         rep = run_twin(scenario, bag_dir=a.bag, record=not a.no_bag, processes=a.processes, rate=a.rate,
                        domain_id=a.domain, compression=a.compression, parameters=parameters,
-                       topics=a.topics, exclude_topics=a.exclude, rcl_args=a.ros_args.rcl_args() or None)
+                       topics=a.topics, exclude_topics=a.exclude, rcl_args=a.ros_args.rcl_args() or None,
+                       namespace=(a.ros_args.namespace or "/mgs").strip("/") or "mgs")
     except (FileExistsError, NotADirectoryError, ValueError, BagError, DomainInUseError) as exc:
         print(f"mgs run: {exc}", file=sys.stderr)
         return 2
