@@ -23,8 +23,9 @@ SIM = ["--ros-args", "-p", "use_sim_time:=true"]
 
 def start(mgs_twin, mode, after=0.01, trigger="timer", ros_args=SIM, **options):
     decl = OrdinaryNode(node="misbehaving_controller", inputs=("drivetrain",), trigger=trigger)
+    options = {"record": False, **options}
     twin = mgs_twin("default", replace={"controller": decl},
-                    physics="trivial", ports=("command",), record=False, duration_s=0.5, **options)
+                    physics="trivial", ports=("command",), duration_s=0.5, **options)
     twin.spawn("controller", [sys.executable, str(NODE), "--mode", mode, "--after", str(after), *ros_args])
     return twin
 
@@ -67,14 +68,31 @@ def test_a_node_that_stops_is_named_within_5_s(mgs_twin, mode, after):
 
 
 def test_a_node_that_answers_between_its_declared_steps_is_named(mgs_twin):
-    # declared a 5-step period, its timer fires every step: its answer at t = 1 ms is not one of its steps
+    # declared a 5-step period, its timer fires every step: its first answer off its steps (between the
+    # node's steps the twin does not wait, so /clock may have moved on) is not one of its steps
     decl = OrdinaryNode(node="misbehaving_controller", inputs=("drivetrain",), period_steps=5)
     twin = mgs_twin("default", replace={"controller": decl}, physics="trivial", ports=("command",), record=False,
                     duration_s=0.5)
     twin.spawn("controller", [sys.executable, str(NODE), "--mode", "ok", *SIM])
     with pytest.raises(TwinError, match=r"misbehaving_controller.*published on /mgs/controller/command at "
-                                        r"t = 0\.001000 s, which is not one of its steps: declared period_steps=5"):
+                                        r"t = 0\.0\d+ s, which is not one of its steps: declared period_steps=5"):
         twin.run_until(0.05)
+
+
+def test_the_twin_in_another_namespace_steps_an_ordinary_node_there(mgs_twin):
+    # the node's absolute /mgs topics remapped into /twin_c: the gateway, bridge, probe and recorder follow
+    remaps = ["-r", "/mgs/gearbox/state:=/twin_c/gearbox/state",
+              "-r", "/mgs/controller/command:=/twin_c/controller/command"]
+    twin = start(mgs_twin, "ok", ros_args=[*SIM, *remaps], namespace="/twin_c", record=True)
+    twin.run_until(0.05)
+    assert list(twin.collect("/twin_c/controller/command", 0.0, 0.05)["iq_ref"][:3]) == [0.0, 0.0, 1.0]
+    assert twin.gateway.topic("command") == "/twin_c/controller/command"
+    twin.close()
+    from mgs_twin.bag import info
+    topics = set(info(twin.bag_dir).topics)
+    assert "/twin_c/controller/command" in topics and not [t for t in topics if t.startswith("/mgs/")], topics
+    with pytest.raises(HarnessError, match="namespace must be a ROS namespace"):
+        mgs_twin("default", namespace="9lives")
 
 
 def test_a_subscription_node_stamping_with_now_needs_the_message_trigger(mgs_twin):

@@ -55,15 +55,15 @@ class HarnessError(ValueError):
     """Bad input to the harness: names what is wrong and the choices."""
 
 
-def _resolve_port(name: str) -> str:
+def _resolve_port(name: str, namespace: str = "mgs") -> str:
     """A port name (``drivetrain``) or its topic (``gearbox/state``, ``/mgs/gearbox/state``)."""
     from mgs_twin.wire.conversions import PORTS
     if name in PORTS:
         return name
     for p, spec in PORTS.items():
-        if name.strip("/") in (spec.topic, f"mgs/{spec.topic}"):
+        if name.strip("/") in (spec.topic, f"{namespace}/{spec.topic}"):
             return p
-    choices = ", ".join(f"{p!r} (/mgs/{s.topic})" for p, s in PORTS.items())
+    choices = ", ".join(f"{p!r} (/{namespace}/{s.topic})" for p, s in PORTS.items())
     raise HarnessError(f"the twin publishes no port or topic {name!r}; it publishes {choices}")
 
 
@@ -102,13 +102,17 @@ class TwinHandle:
         Use this ROS domain instead of a private one.
     workdir : path, optional
         Where the bag and the wiring file go (default: a new temporary folder).
+    namespace : str
+        The twin's ROS namespace (default ``mgs``: its topics are ``/mgs/...``);
+        its participants, the gateway of ordinary nodes, probe, recorder and
+        set-point topics all follow (``/clock`` stays absolute).
     """
 
     def __init__(self, scenario: Any = "default", *, replace: Optional[Mapping[str, Any]] = None,
                  physics: str = "full", ports: Optional[Sequence[str]] = None, record: bool = True,
                  startup_timeout_s: float = 10.0, stall_timeout_s: float = 3.0,
                  domain_id: Optional[int] = None, workdir: Optional[os.PathLike] = None,
-                 **overrides: Any):
+                 namespace: str = "mgs", **overrides: Any):
         from mgs_twin.lockstep.participants import PHYSICS, build_models
         from mgs_twin.lockstep.runtime import TwinSpec
         from ..scenario import Scenario, load_scenario
@@ -124,6 +128,12 @@ class TwinHandle:
         self._beside: Dict[str, subprocess.Popen] = {}
         self.gateway = None
         try:
+            ns = namespace.strip("/") if isinstance(namespace, str) else ""
+            if not ns or not all(part and (part[0].isalpha() or part[0] == "_")
+                                 and all(c.isalnum() or c == "_" for c in part) for part in ns.split("/")):
+                raise HarnessError(f"namespace must be a ROS namespace (letters, digits, _ and /, each part "
+                                   f"not starting with a digit), got {namespace!r}")
+            self.namespace = ns
             if isinstance(scenario, Scenario):
                 sc = scenario
             elif isinstance(scenario, (str, os.PathLike)):
@@ -181,7 +191,7 @@ class TwinHandle:
             if ports is None:
                 self.ports = tuple(p for p in ALL_PORTS if p in produced)
             else:
-                self.ports = tuple(dict.fromkeys(_resolve_port(p) for p in ports))
+                self.ports = tuple(dict.fromkeys(_resolve_port(p, ns) for p in ports))
                 missing = [p for p in self.ports if p not in produced]
                 if missing:
                     raise HarnessError(f"no participant produces ports {missing}; produced: {produced}")
@@ -203,7 +213,7 @@ class TwinHandle:
             self.models = models
             self.port_table = {m.name: (tuple(m.inputs), tuple(m.outputs)) for m in models}
             self.spec = TwinSpec(scenario=sc, physics=physics, participants=PARTICIPANTS,
-                                 listeners=self.listeners)
+                                 listeners=self.listeners, namespace=self.namespace)
             if workdir is None:
                 workdir = self._tmp.enter_context(tempfile.TemporaryDirectory(prefix="mgs_twin_"))
             self.workdir = Path(workdir)
@@ -312,16 +322,19 @@ class TwinHandle:
         bus = None
         if self.ordinary:       # every participant here, on one bus; the gateway owns /clock
             from ..simtime.gateway import build_loop
-            bus, nodes, self.gateway = build_loop(self.models, self.ordinary, self.scenario, context=ctx)
+            bus, nodes, self.gateway = build_loop(self.models, self.ordinary, self.scenario, context=ctx,
+                                                  namespace=self.namespace)
             nodes.append(self.gateway)
         else:
-            nodes = [make_node(m, self.scenario, self.port_table, self.listeners, context=ctx)
+            nodes = [make_node(m, self.scenario, self.port_table, self.listeners, context=ctx,
+                               namespace=self.namespace)
                      for m in self.models if m.name not in self.external]
-        self.probe = PortProbe(self.ports, context=ctx, name="test_probe")
+        self.probe = PortProbe(self.ports, context=ctx, name="test_probe", namespace=self.namespace)
         nodes.append(self.probe)
         self.recorder = None
         if self.record:
             self.recorder = RecorderNode(self.bag_dir, self.listeners["recorder"], context=ctx,
+                                         namespace=self.namespace,
                                          dt_ns=self.scenario.step_ns, record_topics=_SETPOINT_RECORD,
                                          metadata={"scenario": self.scenario.text,
                                                    "scenario_source": self.scenario.source,
@@ -335,7 +348,8 @@ class TwinHandle:
         from ..simtime.setpoints import SetpointNode
         cores = [n.core for n in nodes if hasattr(n, "core")]
         self.setpoints = SetpointNode(lambda: None if self.external else cores,
-                                      lambda: None if self.twin is None else self.twin.coordinator, context=ctx)
+                                      lambda: None if self.twin is None else self.twin.coordinator, context=ctx,
+                                      namespace=self.namespace)
         nodes.append(self.setpoints)
         if bus is not None:
             from ..simtime.gateway import off_sim_time
@@ -472,11 +486,11 @@ class TwinHandle:
         self._spin_until(condition, what, timeout_s)
 
     def wait_for_topic(self, topic: str, publishers: int = 1, timeout_s: float = 5.0) -> None:
-        """Wait until ``topic`` (absolute, or relative to ``/mgs``) has at least
+        """Wait until ``topic`` (absolute, or relative to the twin's namespace) has at least
         ``publishers`` publishers other than the twin's own; :class:`TwinError`
         naming the topic and what publishes it otherwise."""
         self.start()
-        full = topic if topic.startswith("/") else f"/mgs/{topic}"
+        full = topic if topic.startswith("/") else f"/{self.namespace}/{topic}"
         own = {n.get_fully_qualified_name() for n in self.twin.extra}
         node = self.twin.coordinator
 
@@ -518,7 +532,7 @@ class TwinHandle:
 
     # -- reading ---------------------------------------------------------------------
     def _port(self, name: str) -> str:
-        p = _resolve_port(name)
+        p = _resolve_port(name, self.namespace)
         if p not in self.ports:
             raise HarnessError(f"port {p!r} is not collected by this twin; collected: {list(self.ports)} "
                                f"(pass ports= to the fixture)")
