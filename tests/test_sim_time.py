@@ -137,11 +137,11 @@ def test_bad_declarations_are_refused(mgs_twin):
 
 @pytest.mark.slow
 def test_the_ordinary_node_examples_pass_under_xdist(tmp_path):
-    """examples/test_sim_time_pi.py (timer- and subscription-driven PI, hash equality) under -n 2."""
+    """examples/test_sim_time_pi.py (timer- and subscription-driven PI, hash equality, a 5 ms node) under -n 2."""
     root = Path(__file__).resolve().parents[1]
     env = dict(os.environ, ROS_LOG_DIR=str(tmp_path / "ros_log"))
     r = subprocess.run([sys.executable, "-m", "pytest", str(root / "examples" / "test_sim_time_pi.py"), "-n", "2",
                         "-q", "-p", "no:cacheprovider", "--mgs-keep-bags", str(tmp_path / "kept")],
                        cwd=root, env=env, capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-2000:]
-    assert "3 passed" in r.stdout, r.stdout[-2000:]
+    assert "4 passed" in r.stdout, r.stdout[-2000:]
