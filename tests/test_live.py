@@ -341,3 +341,49 @@ def test_imu_samples_become_monitor_frames_at_their_own_times(domain_id):
         bridge.destroy_node()
     finally:
         rclpy.shutdown(context=ctx)
+
+
+@pytest.mark.ros
+@pytest.mark.slow
+def test_ros_args_remaps_apply_to_the_live_twin(domain_id):
+    """``mgs live --ros-args -r /mgs/gearbox/state:=/live_twin/state``: the twin publishes its
+    drivetrain state under the new name (seen from another process's view: a node in its own
+    context), nothing under the old one, and still runs beside the rig."""
+    import threading
+
+    import rclpy
+    from rclpy.experimental import EventsExecutor
+
+    from mgs_interfaces.msg import DrivetrainState
+    from mgs_twin.live.bridge import run_live
+    from mgs_twin.rosparams import split_ros_args
+
+    _, ros = split_ros_args(["--ros-args", "-r", "/mgs/gearbox/state:=/live_twin/state"])
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=domain_id)
+    node = rclpy.create_node("remap_sink", context=ctx)
+    got = {"/live_twin/state": 0, "/mgs/gearbox/state": 0}
+    for topic in got:
+        node.create_subscription(DrivetrainState, topic, lambda m, t=topic: got.__setitem__(t, got[t] + 1), 100)
+    ex = EventsExecutor(context=ctx)
+    ex.add_node(node)
+    stop = threading.Event()
+
+    def spin():
+        while not stop.is_set():
+            ex.spin_once(timeout_sec=0.05)
+
+    th = threading.Thread(target=spin, daemon=True)
+    th.start()
+    emu = _emulator(domain_id, "--duration", 30)
+    try:
+        run_live(load_rig_config(), record=False, duration_s=3.0, domain_id=domain_id, wait_s=20,
+                 log=lambda s: None, ros_args=ros)
+    finally:
+        _stop(emu)
+        stop.set()
+        th.join(5)
+        ex.shutdown()
+        node.destroy_node()
+        rclpy.shutdown(context=ctx)
+    assert got["/live_twin/state"] > 10 and got["/mgs/gearbox/state"] == 0, got
