@@ -270,9 +270,10 @@ def main(argv: Optional[List[str]] = None) -> int:
         return exc.code if isinstance(exc.code, int) else 2
     a.ros_args = ros
     if not ros.empty and a.verb not in ("run", "replay", "live"):
-        # accepted everywhere (scripts pass them through); applied by mgs run, by mgs up per node (its file)
-        print(f"mgs {a.verb}: --ros-args accepted but not applied (mgs run, replay and live apply them; mgs up takes "
-              f"params and remaps per node in its file)", file=sys.stderr)
+        # accepted everywhere (scripts pass them through); applied by mgs run, replay, live, by mgs up per
+        # node (its file)
+        print(f"mgs {a.verb}: --ros-args accepted but not applied (mgs run, replay and live apply them; "
+              f"mgs up takes params and remaps per node in its file)", file=sys.stderr)
     verb = a.verb + (f" {a.bag_verb}" if a.verb == "bag" else "")
     main_thread = threading.current_thread() is threading.main_thread()
     previous = signal.signal(signal.SIGTERM, _on_sigterm) if main_thread else None
