@@ -1,7 +1,7 @@
 """Real-time factor of the twin with one ordinary ROS node in the loop (issue 13).
 
     .venv/bin/python bench/external_node.py [--duration 4] [--step-us 1000] [--repeat 3]
-                                            [--nodes timer message timer-events]
+                                            [--nodes timer message timer-events] [--pin]
 
 The twin (drive and gearbox physics, the recorder, the test probe: the
 ``mgs_twin`` fixture's twin) steps the default scenario with its speed
@@ -24,6 +24,11 @@ reference measured just before it:
   median wall time of a step and the share of wall time spent in steps
   longer than three medians (on a loaded machine: the processes waiting for
   a CPU).
+
+``--pin`` adds, for each node, a row with the twin's process pinned to CPU 0
+and the node's to CPU 1: left to itself, Linux's scheduler wakes each side
+on the CPU of the side that woke it (wake-affine), so the two processes run
+one after the other on one CPU instead of side by side.
 
 Issue 13: >= 1x real time at the 1 ms exchange with one external node.
 """
@@ -94,8 +99,19 @@ class Run:
     stall_share: float       # share of wall time in steps longer than 3 median periods
 
 
-def twin_run(duration: float, step_us: int, node: str | None) -> Run:
-    """The twin with the PI law in process (``node=None``) or the node ``node`` (a key of NODES)."""
+def pin_threads(pid: int, cpus: set) -> None:
+    """Every thread of process ``pid`` onto ``cpus`` (``sched_setaffinity`` is per thread on Linux;
+    threads made later inherit it from their creator)."""
+    for tid in os.listdir(f"/proc/{pid}/task"):
+        try:
+            os.sched_setaffinity(int(tid), cpus)
+        except ProcessLookupError:            # a thread that has just ended
+            pass
+
+
+def twin_run(duration: float, step_us: int, node: str | None, pin: bool = False) -> Run:
+    """The twin with the PI law in process (``node=None``) or the node ``node`` (a key of NODES);
+    ``pin``: the twin's process on CPU 0, the node's on CPU 1 (both have all CPUs otherwise)."""
     opts = dict(duration_s=duration, step_us=step_us, ports=("drivetrain",), record=True)
     if node is None:
         h = TwinHandle("default", replace={"controller": SameLawInProcess()}, **opts)
@@ -109,6 +125,10 @@ def twin_run(duration: float, step_us: int, node: str | None) -> Run:
         if h.gateway is not None:
             h.gateway.trace = []
         proc = h._procs.get("controller")
+        if pin:
+            pin_threads(os.getpid(), {0})
+            if proc is not None:
+                pin_threads(proc.pid, {1})
         n0 = _proc_cpu(proc.pid) if proc is not None else (0.0, 0)
         c0 = time.thread_time()
         t0 = time.perf_counter()
@@ -124,6 +144,8 @@ def twin_run(duration: float, step_us: int, node: str | None) -> Run:
             stall = sum(g for g in gaps if g > 3 * period) / wall
     finally:
         h.discard()
+        if pin:
+            pin_threads(os.getpid(), set(range(os.cpu_count())))
     return Run(rtf=steps * step_us * 1e-6 / wall, steps_per_s=steps / wall, twin_cpu_us=1e6 * cpu / steps,
                node_cpu_us=1e6 * (n1[0] - n0[0]) / steps, node_sleeps=(n1[1] - n0[1]) / steps,
                period_us=1e6 * period, stall_share=stall)
@@ -136,6 +158,8 @@ def main(argv=None) -> int:
     ap.add_argument("--repeat", type=int, default=3, help="runs per configuration (median printed)")
     ap.add_argument("--nodes", nargs="+", choices=sorted(NODES), default=["timer", "message", "timer-events"],
                     help="ordinary nodes to measure (default: all)")
+    ap.add_argument("--pin", action="store_true",
+                    help="also measure each node with the twin's process pinned to CPU 0 and the node's to CPU 1")
     a = ap.parse_args(argv)
     print(f"default scenario, {a.duration:g} s simulated per run, exchange step {a.step_us} us, "
           f"median of {a.repeat}; {os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.2f} at start")
@@ -167,7 +191,10 @@ def main(argv=None) -> int:
     for n in a.nodes:
         results[n] = [twin_run(a.duration, a.step_us, n) for _ in range(a.repeat)]
         row(LABELS[n], results[n], ref())
-    for n in a.nodes:
+        if a.pin and (os.cpu_count() or 1) >= 2:
+            results[n + " pinned"] = [twin_run(a.duration, a.step_us, n, pin=True) for _ in range(a.repeat)]
+            row(LABELS[n] + ", pinned", results[n + " pinned"], ref())
+    for n in results:
         rtf = statistics.median(x.rtf for x in results[n])
         print(f"  issue 13 (>= 1x at 1 ms, one ordinary node), {n}: {'met' if rtf >= 1.0 else 'NOT met'} "
               f"({rtf:.2f} x)")

@@ -95,6 +95,25 @@ def test_the_twin_in_another_namespace_steps_an_ordinary_node_there(mgs_twin):
         mgs_twin("default", namespace="9lives")
 
 
+def test_pin_puts_the_twin_and_the_node_on_their_cpus_until_close(mgs_twin):
+    if len(os.sched_getaffinity(0)) < 2:
+        pytest.skip("one CPU: nothing to pin apart")
+    before = os.sched_getaffinity(0)
+    cpus = sorted(before)
+    twin = start(mgs_twin, "ok")
+    twin.pin([cpus[0]], [cpus[1]])
+    pid = twin._procs["controller"].pid
+    assert {t: os.sched_getaffinity(int(t)) for t in os.listdir(f"/proc/{pid}/task")} == \
+        {t: {cpus[1]} for t in os.listdir(f"/proc/{pid}/task")}
+    assert os.sched_getaffinity(0) == {cpus[0]}
+    twin.run_until(0.05)
+    assert len(twin.collect("command", 0.0, 0.05)["t"]) == 51
+    twin.close()
+    assert os.sched_getaffinity(0) == before
+    with pytest.raises(HarnessError, match="are not among this process's"):
+        mgs_twin("default").pin([10_000], [cpus[1]])
+
+
 def test_a_subscription_node_stamping_with_now_needs_the_message_trigger(mgs_twin):
     good = start(mgs_twin, "now", trigger="message")
     good.run_until(0.05)

@@ -315,6 +315,29 @@ class TwinHandle:
         self._spin_until(lambda: self.twin.coordinator.started, "start-up", self.startup_timeout_s + 5)
         return self
 
+    def pin(self, twin_cpus: Sequence[int] = (0,), node_cpus: Sequence[int] = (1,)) -> None:
+        """Pin this process's threads (the twin's) onto ``twin_cpus`` and the spawned nodes'
+        onto ``node_cpus`` until :meth:`close` (which gives this process its CPUs back).
+
+        Left to itself, Linux's scheduler wakes each side of the lock-step on the CPU of the
+        side that woke it (wake-affine): the twin and an ordinary node then take turns on one
+        CPU instead of computing side by side (bench/external_node.py ``--pin``,
+        docs/design.md).  Opt-in: on a machine shared with other work, pinning keeps both
+        off the other CPUs.  Call it after the nodes are spawned.
+        """
+        cpus = os.sched_getaffinity(0)
+        bad = [c for c in (*twin_cpus, *node_cpus) if c not in cpus]
+        if bad or not twin_cpus or not node_cpus:
+            raise HarnessError(f"pin: CPUs {sorted(bad) or '(none given)'} are not among this process's "
+                               f"{sorted(cpus)}")
+        self.start()
+        if not hasattr(self, "_cpus_before"):
+            self._cpus_before = cpus
+        _pin_threads(os.getpid(), set(twin_cpus))
+        for proc in self._procs.values():
+            if proc.poll() is None:
+                _pin_threads(proc.pid, set(node_cpus))
+
     def _nodes(self, ctx) -> List[Any]:
         from mgs_twin.lockstep.probe import PortProbe
         from mgs_twin.recording.recorder import RecorderNode
@@ -627,6 +650,8 @@ class TwinHandle:
                 _stop_process(proc, first_wait_s=0.0 if name in self.ordinary else 5.0)
             for proc in reversed(list(self._beside.values())):
                 _stop_process(proc, first_wait_s=0.0)
+            if hasattr(self, "_cpus_before"):
+                _pin_threads(os.getpid(), self._cpus_before)
             self._stack.close()
 
     def discard(self) -> None:
@@ -655,6 +680,20 @@ class TwinHandle:
 
     def __exit__(self, *exc) -> None:
         self.discard()
+
+
+def _pin_threads(pid: int, cpus: set) -> None:
+    """Every thread of process ``pid`` onto ``cpus`` (affinity is per thread on Linux; threads
+    made later inherit their creator's)."""
+    try:
+        tids = os.listdir(f"/proc/{pid}/task")
+    except FileNotFoundError:
+        return
+    for tid in tids:
+        try:
+            os.sched_setaffinity(int(tid), cpus)
+        except (ProcessLookupError, PermissionError):     # a thread that has just ended
+            pass
 
 
 def _stop_process(proc: subprocess.Popen, first_wait_s: float = 5.0, grace_s: float = 3.0) -> Optional[int]:
