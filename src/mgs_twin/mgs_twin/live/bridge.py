@@ -1055,7 +1055,8 @@ def _run_live(config: RigConfig, *, bag_dir, record, duration_s, domain_id, wait
         spec = TwinSpec(scenario=scenario, physics="full", listeners=listeners, window_steps=DEFAULT_WINDOW_STEPS,
                         parameters=parameters)
         metadata = {"scenario": scenario.text, "scenario_source": scenario.source,
-                    "parameters": _params_yaml(scenario), "software_version": software_version(),
+                    "parameters": _params_yaml(scenario, parameters or None),      # with --ros-args' overrides
+                    "software_version": software_version(),
                     "physics": "full", "layout": "one process (mgs live)"}
 
         def extra_nodes(ctx):
