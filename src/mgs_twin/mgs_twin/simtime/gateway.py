@@ -36,6 +36,10 @@ replaced participant's initial outputs.  As soon as the answer arrives the
 next step is released, before the twin's physics for the step runs, so the
 node computes while the twin integrates.
 
+A node declared with ``period_steps`` N is waited for at its steps k = j N
+only; at the steps between, the gateway offers the bridge the node's last
+outputs itself (zero-order hold) and sends the node no inputs.
+
 Bad behaviour ends the run with a message naming the node and the topic: a
 stale or future stamp, two messages in one step, nothing within
 ``step_timeout_s`` of wall time, a node that publishes but does not subscribe
