@@ -74,6 +74,15 @@ def test_mgs_run_refuses_bad_ros_args_before_anything_runs(capsys):
     assert "'-q' is not an argument the twin takes" in capsys.readouterr().err
 
 
+def test_mgs_live_refuses_bad_ros_args_before_waiting_for_the_rig(capsys):
+    # no rig runs here: had it waited for one, the error would be that the rig is not there
+    from mgs_twin.cli import main
+    assert main(["live", "--duration", "1", "--no-bag", "--ros-args", "-p", "gearbox:mesh.nothing:=1.0"]) == 2
+    assert "--ros-args -p: gearbox.mesh.nothing: unknown field; fields of" in capsys.readouterr().err
+    assert main(["live", "--duration", "1", "--no-bag", "--ros-args", "-r", "__ns:=/elsewhere"]) == 2
+    assert "mgs live keeps the twin in /mgs" in capsys.readouterr().err
+
+
 @pytest.mark.ros
 def test_mgs_run_applies_ros_args_and_the_nodes_declare_their_parameters(tmp_path, capsys):
     import os
@@ -117,3 +126,18 @@ def test_mgs_run_keeps_discovery_on_this_host_unless_asked(tmp_path):
     out = [subprocess.run([sys.executable, "-c", code, "run", "--no-bag", *extra], env=env, capture_output=True,
                           text=True, timeout=120).stdout for extra in ([], ["--discovery", "subnet"])]
     assert "RANGE LOCALHOST" in out[0] and "RANGE SUBNET" in out[1], out
+
+
+@pytest.mark.ros
+def test_mgs_run_puts_the_twin_under_the_namespace_given_by_ns(tmp_path):
+    """``--ros-args -r __ns:=/twin_b``: every twin topic under /twin_b (the bag says so), /clock and
+    /diagnostics absolute; --topics names the namespace's topics."""
+    from mgs_twin.bag import info
+    from mgs_twin.cli import main
+    bag = tmp_path / "bag"
+    assert main(["run", "--duration", "0.05", "--bag", str(bag), "--exclude-topics", "/twin_b/gearbox/vibration",
+                 "--ros-args", "-r", "__ns:=/twin_b"]) == 0
+    topics = set(info(bag).topics)
+    assert {"/twin_b/controller/command", "/twin_b/motor/state", "/twin_b/gearbox/state", "/clock"} <= topics
+    assert not [t for t in topics if t.startswith("/mgs/")] and "/twin_b/gearbox/vibration" not in topics, topics
+    assert info(bag).topics["/twin_b/gearbox/state"].message_count == 51

@@ -23,8 +23,9 @@ SIM = ["--ros-args", "-p", "use_sim_time:=true"]
 
 def start(mgs_twin, mode, after=0.01, trigger="timer", ros_args=SIM, **options):
     decl = OrdinaryNode(node="misbehaving_controller", inputs=("drivetrain",), trigger=trigger)
+    options = {"record": False, **options}
     twin = mgs_twin("default", replace={"controller": decl},
-                    physics="trivial", ports=("command",), record=False, duration_s=0.5, **options)
+                    physics="trivial", ports=("command",), duration_s=0.5, **options)
     twin.spawn("controller", [sys.executable, str(NODE), "--mode", mode, "--after", str(after), *ros_args])
     return twin
 
@@ -66,6 +67,53 @@ def test_a_node_that_stops_is_named_within_5_s(mgs_twin, mode, after):
     assert waited < 5.0, f"named after {waited:.1f} s"
 
 
+def test_a_node_that_answers_between_its_declared_steps_is_named(mgs_twin):
+    # declared a 5-step period, its timer fires every step: its first answer off its steps (between the
+    # node's steps the twin does not wait, so /clock may have moved on) is not one of its steps
+    decl = OrdinaryNode(node="misbehaving_controller", inputs=("drivetrain",), period_steps=5)
+    twin = mgs_twin("default", replace={"controller": decl}, physics="trivial", ports=("command",), record=False,
+                    duration_s=0.5)
+    twin.spawn("controller", [sys.executable, str(NODE), "--mode", "ok", *SIM])
+    with pytest.raises(TwinError, match=r"misbehaving_controller.*published on /mgs/controller/command at "
+                                        r"t = 0\.0\d+ s, which is not one of its steps: declared period_steps=5"):
+        twin.run_until(0.05)
+
+
+def test_the_twin_in_another_namespace_steps_an_ordinary_node_there(mgs_twin):
+    # the node's absolute /mgs topics remapped into /twin_c: the gateway, bridge, probe and recorder follow
+    remaps = ["-r", "/mgs/gearbox/state:=/twin_c/gearbox/state",
+              "-r", "/mgs/controller/command:=/twin_c/controller/command"]
+    twin = start(mgs_twin, "ok", ros_args=[*SIM, *remaps], namespace="/twin_c", record=True)
+    twin.run_until(0.05)
+    assert list(twin.collect("/twin_c/controller/command", 0.0, 0.05)["iq_ref"][:3]) == [0.0, 0.0, 1.0]
+    assert twin.gateway.topic("command") == "/twin_c/controller/command"
+    twin.close()
+    from mgs_twin.bag import info
+    topics = set(info(twin.bag_dir).topics)
+    assert "/twin_c/controller/command" in topics and not [t for t in topics if t.startswith("/mgs/")], topics
+    with pytest.raises(HarnessError, match="namespace must be a ROS namespace"):
+        mgs_twin("default", namespace="9lives")
+
+
+def test_pin_puts_the_twin_and_the_node_on_their_cpus_until_close(mgs_twin):
+    if len(os.sched_getaffinity(0)) < 2:
+        pytest.skip("one CPU: nothing to pin apart")
+    before = os.sched_getaffinity(0)
+    cpus = sorted(before)
+    twin = start(mgs_twin, "ok")
+    twin.pin([cpus[0]], [cpus[1]])
+    pid = twin._procs["controller"].pid
+    assert {t: os.sched_getaffinity(int(t)) for t in os.listdir(f"/proc/{pid}/task")} == \
+        {t: {cpus[1]} for t in os.listdir(f"/proc/{pid}/task")}
+    assert os.sched_getaffinity(0) == {cpus[0]}
+    twin.run_until(0.05)
+    assert len(twin.collect("command", 0.0, 0.05)["t"]) == 51
+    twin.close()
+    assert os.sched_getaffinity(0) == before
+    with pytest.raises(HarnessError, match="are not among this process's"):
+        mgs_twin("default").pin([10_000], [cpus[1]])
+
+
 def test_a_subscription_node_stamping_with_now_needs_the_message_trigger(mgs_twin):
     good = start(mgs_twin, "now", trigger="message")
     good.run_until(0.05)
@@ -98,17 +146,21 @@ def test_bad_declarations_are_refused(mgs_twin):
         mgs_twin("default", replace={"controller": OrdinaryNode(trigger="sometimes")})
     with pytest.raises(HarnessError, match="unknown ports"):
         mgs_twin("default", replace={"controller": OrdinaryNode(outputs=("torque",))})
+    with pytest.raises(HarnessError, match=r"period_steps must be an integer >= 1 .* got 0"):
+        mgs_twin("default", replace={"controller": OrdinaryNode(period_steps=0)})
+    with pytest.raises(HarnessError, match=r"period_steps=5 needs trigger='timer'"):
+        mgs_twin("default", replace={"controller": OrdinaryNode(period_steps=5, trigger="message")})
     with pytest.raises(HarnessError, match="cannot be mixed"):
         mgs_twin("default", replace={"controller": "ordinary", "motor": "external"})
 
 
 @pytest.mark.slow
 def test_the_ordinary_node_examples_pass_under_xdist(tmp_path):
-    """examples/test_sim_time_pi.py (timer- and subscription-driven PI, hash equality) under -n 2."""
+    """examples/test_sim_time_pi.py (timer- and subscription-driven PI, hash equality, a 5 ms node) under -n 2."""
     root = Path(__file__).resolve().parents[1]
     env = dict(os.environ, ROS_LOG_DIR=str(tmp_path / "ros_log"))
     r = subprocess.run([sys.executable, "-m", "pytest", str(root / "examples" / "test_sim_time_pi.py"), "-n", "2",
                         "-q", "-p", "no:cacheprovider", "--mgs-keep-bags", str(tmp_path / "kept")],
                        cwd=root, env=env, capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-2000:]
-    assert "3 passed" in r.stdout, r.stdout[-2000:]
+    assert "4 passed" in r.stdout, r.stdout[-2000:]

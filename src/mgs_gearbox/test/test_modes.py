@@ -199,7 +199,6 @@ def test_loaded_modes_match_the_time_domain_response(theta0):
 
 def no_damping_modal() -> DrivetrainParams:
     """Damping, friction, STE, eccentricities off; gravity and Harsha bearings on."""
-    from mgs_gearbox.params import HubParams, MotorRotorParams
     p = DrivetrainParams()
     return R(p,
              motor=R(p.motor, B=0.0, c1=0.0, c2=0.0, c3=0.0, eccentricity=0.0),

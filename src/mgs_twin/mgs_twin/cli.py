@@ -257,9 +257,6 @@ def _run(a) -> int:
         ros = a.ros_args
         parameters = load_rcl_file(a.params, scenario) if a.params else {}   # --params: the rcl format
         parameters = overrides_from_ros_args(ros, scenario, base=parameters) or None
-        if ros.namespace not in (None, "/mgs"):
-            raise ScenarioError(f"--ros-args -r __ns:={ros.namespace}: mgs run keeps the twin in /mgs "
-                                f"(another namespace is not supported yet)")
         if ros.rcl_args() and a.processes:
             raise ScenarioError("--ros-args remaps apply to the twin's process: not with --processes")
     except (ScenarioError, ParameterError) as exc:
@@ -278,7 +275,8 @@ def _run(a) -> int:
             rep = run_twin(scenario, bag_dir=a.bag, record=not a.no_bag, processes=a.processes, rate=a.rate,
                            domain_id=a.domain, compression=rec.chunk_compression, parameters=parameters,
                            topics=rec.topics, exclude_topics=rec.exclude_topics,
-                           rcl_args=a.ros_args.rcl_args() or None, recorder_options=rec.recorder_options)
+                           rcl_args=a.ros_args.rcl_args() or None, recorder_options=rec.recorder_options,
+                           namespace=(a.ros_args.namespace or "/mgs").strip("/") or "mgs")
     except (FileExistsError, NotADirectoryError, ValueError, BagError, DomainInUseError) as exc:
         print(f"mgs run: {exc}", file=sys.stderr)
         return 2
@@ -376,10 +374,11 @@ def main(argv: Optional[List[str]] = None) -> int:
     except SystemExit as exc:        # --help (0) or a usage error argparse has printed (2)
         return exc.code if isinstance(exc.code, int) else 2
     a.ros_args = ros
-    if not ros.empty and a.verb != "run":
-        # accepted everywhere (scripts pass them through); applied by mgs run, by mgs up per node (its file)
-        print(f"mgs {a.verb}: --ros-args accepted but not applied (mgs run applies them; mgs up takes "
-              f"params and remaps per node in its file)", file=sys.stderr)
+    if not ros.empty and a.verb not in ("run", "replay", "live"):
+        # accepted everywhere (scripts pass them through); applied by mgs run, replay, live, by mgs up per
+        # node (its file)
+        print(f"mgs {a.verb}: --ros-args accepted but not applied (mgs run, replay and live apply them; "
+              f"mgs up takes params and remaps per node in its file)", file=sys.stderr)
     verb = a.verb + (f" {a.bag_verb}" if a.verb == "bag" else "")
     main_thread = threading.current_thread() is threading.main_thread()
     previous = signal.signal(signal.SIGTERM, _on_sigterm) if main_thread else None
@@ -477,8 +476,11 @@ def _dispatch(a) -> int:
                     raise ValueError(f"{a.bag}: -s {a.storage}, but the bag's storage is {found}")
             overrides = (load_qos_overrides(a.qos_profile_overrides_path)
                          if a.qos_profile_overrides_path is not None else None)
-            opts = PlayOptions(rate=a.rate, clock_hz=a.clock, clock_each_message=a.clock_topics_all,
-                               topics=a.topics, remap=a.remap, loop=a.loop, regex=a.regex,
+            from mgs_twin.rosparams.args import replay_ros_args
+            ros_rate, ros_remap, ros_ns, ros_rcl = replay_ros_args(a.ros_args)
+            opts = PlayOptions(rate=a.rate if ros_rate is None else ros_rate, clock_hz=a.clock,
+                               clock_each_message=a.clock_topics_all,
+                               topics=a.topics, remap=[*(a.remap or []), *ros_remap], loop=a.loop, regex=a.regex,
                                exclude_regex=a.exclude_regex, exclude_topics=a.exclude_topics,
                                delay_s=a.delay, qos_overrides=overrides,
                                start_offset_s=a.start_offset, playback_duration_s=a.playback_duration,
@@ -493,7 +495,7 @@ def _dispatch(a) -> int:
                 print(f"mgs replay: {exc}", file=sys.stderr)
                 return 2
             try:
-                played = replay_bag(a.bag, opts, domain_id=a.domain)
+                played = replay_bag(a.bag, opts, domain_id=a.domain, namespace=ros_ns, rcl_args=ros_rcl)
             finally:
                 viewer.__exit__(None, None, None)
             print(format_report(played), flush=True)

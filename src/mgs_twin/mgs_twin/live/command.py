@@ -91,7 +91,7 @@ def main_live(a) -> int:
         with foxglove_bridge(a.foxglove, a.domain):
             rep = run_live(config, bag_dir=a.bag, record=not a.no_bag, duration_s=a.duration,
                            domain_id=a.domain, wait_s=a.wait, lag_warn_s=a.lag_warn,
-                           rig_timeout_s=a.rig_timeout)
+                           rig_timeout_s=a.rig_timeout, ros_args=getattr(a, "ros_args", None))
     except (RigConfigError, LiveError, FileExistsError, DomainInUseError, OSError) as exc:
         print(f"mgs live: {exc}", file=sys.stderr)
         return 2

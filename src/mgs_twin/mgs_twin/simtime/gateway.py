@@ -36,6 +36,10 @@ replaced participant's initial outputs.  As soon as the answer arrives the
 next step is released, before the twin's physics for the step runs, so the
 node computes while the twin integrates.
 
+A node declared with ``period_steps`` N is waited for at its steps k = j N
+only; at the steps between, the gateway offers the bridge the node's last
+outputs itself (zero-order hold) and sends the node no inputs.
+
 Bad behaviour ends the run with a message naming the node and the topic: a
 stale or future stamp, two messages in one step, nothing within
 ``step_timeout_s`` of wall time, a node that publishes but does not subscribe
@@ -43,6 +47,7 @@ stale or future stamp, two messages in one step, nothing within
 """
 from __future__ import annotations
 
+import struct
 import time
 from collections import deque
 from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple
@@ -53,7 +58,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rosgraph_msgs.msg import Clock as ClockMsg
 from std_msgs.msg import Float64
 
-from mgs_twin.wire.conversions import PORTS, time_msg
+from mgs_twin.wire.conversions import PORTS
 from mgs_twin.lockstep.protocol import LocalBus, ParticipantNode, data_qos, steady_clock
 from ..scenario import SCENARIO_PORTS
 from mgs_twin.lockstep.schedule import OperatingSchedule, ParticipantCore
@@ -66,6 +71,31 @@ CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=Re
 OPERATING_POINT_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                                  reliability=ReliabilityPolicy.RELIABLE,
                                  durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+_CLOCK_CDR = struct.Struct("<4siI")
+
+
+def clock_cdr(t_ns: int) -> bytes:
+    """``rosgraph_msgs/Clock`` = ``t_ns`` as CDR bytes (little-endian encapsulation, then
+    ``builtin_interfaces/Time``: int32 sec, uint32 nanosec), what ``serialize_message``
+    gives, without building a message object on the critical path of a step."""
+    return _CLOCK_CDR.pack(b"\x00\x01\x00\x00", t_ns // 1_000_000_000, t_ns % 1_000_000_000)
+
+
+def off_sim_time(nodes: Sequence[Node]) -> None:
+    """Switch the twin's own nodes of this process off ``use_sim_time``.
+
+    They never read their ROS clock (their timers run on the steady clock,
+    their messages carry the schedule's stamps), but each would subscribe
+    ``/clock``: one more delivery and Python callback in the twin's thread
+    for every step the gateway releases.  The recorder's own ``/clock``
+    subscription (what the bag records) is not the time source's and stays.
+    """
+    from rclpy.parameter import Parameter
+    for n in nodes:
+        if n.has_parameter("use_sim_time") and n.get_parameter("use_sim_time").value:
+            n.set_parameters([Parameter("use_sim_time", Parameter.Type.BOOL, False)])
 
 
 class BridgeModel:
@@ -174,6 +204,15 @@ class SimTimeGateway(Node):
         timer_ports = [p for d in self.decls.values() if d.trigger == "timer" for p in d.inputs]
         self._before_clock = [p for p in self.gated_ports if p in timer_ports]
         self._after_clock = [p for p in self.gated_ports if p not in timer_ports]
+        # a node with period_steps N gets its inputs at its steps only: rclpy takes one message per
+        # subscription and wait, so inputs of the steps between would still be queued when its timer fires
+        self._port_period: Dict[str, int] = {}
+        for p in self.gated_ports:
+            periods = {n: d.period_steps for n, d in self.decls.items() if p in d.inputs}
+            if len(set(periods.values())) > 1:
+                raise SimTimeError(f"ordinary nodes {sorted(periods)} read {PORTS[p].topic} with different "
+                                   f"period_steps {periods}: nodes that share an input topic share their period")
+            self._port_period[p] = next(iter(periods.values()))
         self._subs = {}
         for name, d in self.decls.items():
             for p in d.outputs:
@@ -181,6 +220,7 @@ class SimTimeGateway(Node):
                     PORTS[p].msg_type, PORTS[p].topic,
                     lambda data, name=name, p=p: self._on_output(name, p, data), qos, raw=True)
         self._got: Dict[str, Dict[str, Any]] = {n: {} for n in self.decls}
+        self._last: Dict[str, Dict[str, Any]] = {}     # the outputs each node's bridge holds (period_steps)
         self._accepted: Dict[Tuple[str, str], int] = {}
         self._released_at = 0.0
         self._resent_at = 0.0
@@ -188,13 +228,16 @@ class SimTimeGateway(Node):
         self.own_nodes: set = set()          # fully qualified names of the twin's nodes (not ordinary)
         self.steps_released = 0
         self.wait_s = 0.0                    # wall time spent waiting for the nodes' outputs
+        self.trace: Optional[List[float]] = None   # a list: the wall time [s] of every release (bench/)
         self._timer = self.create_timer(0.05, self._tick, clock=steady_clock())
 
     # -- wiring ----------------------------------------------------------------------
     def add_bridge(self, bridge: BridgeNode) -> None:
         self.bridges[bridge.core.name] = bridge
         # step 0 is not released: the node's outputs over it are the initial outputs
-        bridge.core.offer(REPLY, 0, bridge.core.model.initial_outputs(None))
+        initial = bridge.core.model.initial_outputs(None)
+        self._last[bridge.core.name] = dict(initial)
+        bridge.core.offer(REPLY, 0, initial)
 
     def topic(self, port: str) -> str:
         return f"{self._ns}/{PORTS[port].topic}"
@@ -272,10 +315,25 @@ class SimTimeGateway(Node):
             for pub in self._scalar_pubs.values():
                 pub.wait_for_all_acked(Duration(seconds=2.0))
             self._first_acked = True
-        self._clock_pub.publish(ClockMsg(clock=time_msg(t)))
+        self._clock_pub.publish(clock_cdr(t))
         self._send(self._after_clock, t)
         self._released_at = self._resent_at = time.monotonic()
         self.steps_released += 1
+        if self.trace is not None:
+            self.trace.append(self._released_at)
+        # nodes whose period is several steps: between their steps the bridge holds their last outputs
+        # (last: the next release may follow from inside a bridge's loop, after this one is complete)
+        for name, d in self.decls.items():
+            if not d.due(k):
+                held = self._last[name]
+                self._got[name] = dict(held)
+                bridge = self.bridges[name]
+                try:
+                    bridge.core.offer(REPLY, t, dict(held))
+                except ValueError as exc:
+                    self.fail(name, f"{self.label(name)}: {exc}")
+                    return
+                bridge._run()
 
     def _scalar_value(self, port: str, t: int, sched: OperatingSchedule) -> float:
         for b in self.bridges.values():
@@ -284,7 +342,10 @@ class SimTimeGateway(Node):
         return float(sched.value(port, t))
 
     def _send(self, ports: Sequence[str], t: int) -> None:
+        k = t // self.dt_ns
         for p in ports:
+            if k % self._port_period[p]:
+                continue                 # between the steps of the nodes that read it (the next send drops it)
             q = self._held[p]
             while q and q[0][0] < t:
                 q.popleft()
@@ -302,10 +363,12 @@ class SimTimeGateway(Node):
             return
         k = self.released_k
         t = k * self.dt_ns
-        if stamp == t and k > 0 and port not in self._got[name]:
+        decl = self.decls[name]
+        if stamp == t and decl.due(k) and port not in self._got[name]:
             self._got[name][port] = value
             self._accepted[(name, port)] = stamp
-            if len(self._got[name]) == len(self.decls[name].outputs):
+            if len(self._got[name]) == len(decl.outputs):
+                self._last[name] = dict(self._got[name])
                 self.wait_s += time.monotonic() - self._released_at
                 bridge = self.bridges[name]
                 try:
@@ -327,6 +390,12 @@ class SimTimeGateway(Node):
         elif k == 0:
             self.fail(name, f"{head} published on {topic} (stamp {stamp * 1e-9:.6f} s) before the twin's first "
                             f"step at t = {self.dt_ns * 1e-9:.6f} s: publish only when your timer or input fires")
+        elif 0 < stamp <= t and stamp % self.dt_ns == 0 and not decl.due(stamp // self.dt_ns):
+            n = decl.period_steps      # (between its steps the twin does not wait: /clock may be further on)
+            self.fail(name, f"{head} published on {topic} at t = {stamp * 1e-9:.6f} s, which is not one of its "
+                            f"steps: "
+                            f"declared period_steps={n} (a timer of {n * self.dt_ns * 1e-9:g} s, answering at "
+                            f"t = {n * self.dt_ns * 1e-9:g} s, {2 * n * self.dt_ns * 1e-9:g} s, ...)")
         elif stamp == t:
             self.fail(name, f"{head} published twice on {topic} in the step at t = {t * 1e-9:.6f} s: "
                             f"one message per step and output")
@@ -373,7 +442,7 @@ class SimTimeGateway(Node):
                             f"it hangs, stopped publishing, or does not run on /clock)")
         elif now - self._resent_at > self.clock_resend_s:
             # /clock is best-effort for rclpy's reader: a lost sample is sent again (same time: no jump)
-            self._clock_pub.publish(ClockMsg(clock=time_msg(t)))
+            self._clock_pub.publish(clock_cdr(t))
             self._resent_at = now
 
     def fail(self, name: str, message: str) -> None:

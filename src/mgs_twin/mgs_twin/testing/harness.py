@@ -55,15 +55,15 @@ class HarnessError(ValueError):
     """Bad input to the harness: names what is wrong and the choices."""
 
 
-def _resolve_port(name: str) -> str:
+def _resolve_port(name: str, namespace: str = "mgs") -> str:
     """A port name (``drivetrain``) or its topic (``gearbox/state``, ``/mgs/gearbox/state``)."""
     from mgs_twin.wire.conversions import PORTS
     if name in PORTS:
         return name
     for p, spec in PORTS.items():
-        if name.strip("/") in (spec.topic, f"mgs/{spec.topic}"):
+        if name.strip("/") in (spec.topic, f"{namespace}/{spec.topic}"):
             return p
-    choices = ", ".join(f"{p!r} (/mgs/{s.topic})" for p, s in PORTS.items())
+    choices = ", ".join(f"{p!r} (/{namespace}/{s.topic})" for p, s in PORTS.items())
     raise HarnessError(f"the twin publishes no port or topic {name!r}; it publishes {choices}")
 
 
@@ -102,13 +102,17 @@ class TwinHandle:
         Use this ROS domain instead of a private one.
     workdir : path, optional
         Where the bag and the wiring file go (default: a new temporary folder).
+    namespace : str
+        The twin's ROS namespace (default ``mgs``: its topics are ``/mgs/...``);
+        its participants, the gateway of ordinary nodes, probe, recorder and
+        set-point topics all follow (``/clock`` stays absolute).
     """
 
     def __init__(self, scenario: Any = "default", *, replace: Optional[Mapping[str, Any]] = None,
                  physics: str = "full", ports: Optional[Sequence[str]] = None, record: bool = True,
                  startup_timeout_s: float = 10.0, stall_timeout_s: float = 3.0,
                  domain_id: Optional[int] = None, workdir: Optional[os.PathLike] = None,
-                 **overrides: Any):
+                 namespace: str = "mgs", **overrides: Any):
         from mgs_twin.lockstep.participants import PHYSICS, build_models
         from mgs_twin.lockstep.runtime import TwinSpec
         from ..scenario import Scenario, load_scenario
@@ -124,6 +128,12 @@ class TwinHandle:
         self._beside: Dict[str, subprocess.Popen] = {}
         self.gateway = None
         try:
+            ns = namespace.strip("/") if isinstance(namespace, str) else ""
+            if not ns or not all(part and (part[0].isalpha() or part[0] == "_")
+                                 and all(c.isalnum() or c == "_" for c in part) for part in ns.split("/")):
+                raise HarnessError(f"namespace must be a ROS namespace (letters, digits, _ and /, each part "
+                                   f"not starting with a digit), got {namespace!r}")
+            self.namespace = ns
             if isinstance(scenario, Scenario):
                 sc = scenario
             elif isinstance(scenario, (str, os.PathLike)):
@@ -181,7 +191,7 @@ class TwinHandle:
             if ports is None:
                 self.ports = tuple(p for p in ALL_PORTS if p in produced)
             else:
-                self.ports = tuple(dict.fromkeys(_resolve_port(p) for p in ports))
+                self.ports = tuple(dict.fromkeys(_resolve_port(p, ns) for p in ports))
                 missing = [p for p in self.ports if p not in produced]
                 if missing:
                     raise HarnessError(f"no participant produces ports {missing}; produced: {produced}")
@@ -191,13 +201,19 @@ class TwinHandle:
             if record:
                 self.listeners["recorder"] = rec_ports
             if self.ordinary and self.external:
-                raise HarnessError(f"ordinary nodes {sorted(self.ordinary)} and lock-step participants in other "
-                                   f"processes {sorted(self.external)} cannot be mixed in one twin")
+                raise HarnessError(
+                    f"ordinary nodes {sorted(self.ordinary)} and lock-step participants in other processes "
+                    f"{sorted(self.external)} cannot be mixed in one twin: the sim-time gateway releases each "
+                    f"step's inputs to the ordinary nodes and needs every participant's outputs in this process "
+                    f"(its LocalBus) to hold them back until /clock reaches their step, and a participant in "
+                    f"another process publishes on its topics directly. Run {sorted(self.external)} in this "
+                    f"process (replace= with its model, or the twin's own), or as ordinary nodes too "
+                    f"(OrdinaryNode())")
             self.wiring = wire(models, self.listeners)   # WiringError names port and models
             self.models = models
             self.port_table = {m.name: (tuple(m.inputs), tuple(m.outputs)) for m in models}
             self.spec = TwinSpec(scenario=sc, physics=physics, participants=PARTICIPANTS,
-                                 listeners=self.listeners)
+                                 listeners=self.listeners, namespace=self.namespace)
             if workdir is None:
                 workdir = self._tmp.enter_context(tempfile.TemporaryDirectory(prefix="mgs_twin_"))
             self.workdir = Path(workdir)
@@ -299,6 +315,29 @@ class TwinHandle:
         self._spin_until(lambda: self.twin.coordinator.started, "start-up", self.startup_timeout_s + 5)
         return self
 
+    def pin(self, twin_cpus: Sequence[int] = (0,), node_cpus: Sequence[int] = (1,)) -> None:
+        """Pin this process's threads (the twin's) onto ``twin_cpus`` and the spawned nodes'
+        onto ``node_cpus`` until :meth:`close` (which gives this process its CPUs back).
+
+        Left to itself, Linux's scheduler wakes each side of the lock-step on the CPU of the
+        side that woke it (wake-affine): the twin and an ordinary node then take turns on one
+        CPU instead of computing side by side (bench/external_node.py ``--pin``,
+        docs/design.md).  Opt-in: on a machine shared with other work, pinning keeps both
+        off the other CPUs.  Call it after the nodes are spawned.
+        """
+        cpus = os.sched_getaffinity(0)
+        bad = [c for c in (*twin_cpus, *node_cpus) if c not in cpus]
+        if bad or not twin_cpus or not node_cpus:
+            raise HarnessError(f"pin: CPUs {sorted(bad) or '(none given)'} are not among this process's "
+                               f"{sorted(cpus)}")
+        self.start()
+        if not hasattr(self, "_cpus_before"):
+            self._cpus_before = cpus
+        _pin_threads(os.getpid(), set(twin_cpus))
+        for proc in self._procs.values():
+            if proc.poll() is None:
+                _pin_threads(proc.pid, set(node_cpus))
+
     def _nodes(self, ctx) -> List[Any]:
         from mgs_twin.lockstep.probe import PortProbe
         from mgs_twin.recording.recorder import RecorderNode
@@ -306,16 +345,19 @@ class TwinHandle:
         bus = None
         if self.ordinary:       # every participant here, on one bus; the gateway owns /clock
             from ..simtime.gateway import build_loop
-            bus, nodes, self.gateway = build_loop(self.models, self.ordinary, self.scenario, context=ctx)
+            bus, nodes, self.gateway = build_loop(self.models, self.ordinary, self.scenario, context=ctx,
+                                                  namespace=self.namespace)
             nodes.append(self.gateway)
         else:
-            nodes = [make_node(m, self.scenario, self.port_table, self.listeners, context=ctx)
+            nodes = [make_node(m, self.scenario, self.port_table, self.listeners, context=ctx,
+                               namespace=self.namespace)
                      for m in self.models if m.name not in self.external]
-        self.probe = PortProbe(self.ports, context=ctx, name="test_probe")
+        self.probe = PortProbe(self.ports, context=ctx, name="test_probe", namespace=self.namespace)
         nodes.append(self.probe)
         self.recorder = None
         if self.record:
             self.recorder = RecorderNode(self.bag_dir, self.listeners["recorder"], context=ctx,
+                                         namespace=self.namespace,
                                          dt_ns=self.scenario.step_ns, record_topics=_SETPOINT_RECORD,
                                          metadata={"scenario": self.scenario.text,
                                                    "scenario_source": self.scenario.source,
@@ -329,10 +371,13 @@ class TwinHandle:
         from ..simtime.setpoints import SetpointNode
         cores = [n.core for n in nodes if hasattr(n, "core")]
         self.setpoints = SetpointNode(lambda: None if self.external else cores,
-                                      lambda: None if self.twin is None else self.twin.coordinator, context=ctx)
+                                      lambda: None if self.twin is None else self.twin.coordinator, context=ctx,
+                                      namespace=self.namespace)
         nodes.append(self.setpoints)
         if bus is not None:
+            from ..simtime.gateway import off_sim_time
             self.gateway.own_nodes |= {n.get_fully_qualified_name() for n in nodes}
+            off_sim_time(nodes)          # the gateway's /clock goes to the ordinary nodes only
         return nodes
 
     def _is_alive(self, name: str) -> Optional[str]:
@@ -464,11 +509,11 @@ class TwinHandle:
         self._spin_until(condition, what, timeout_s)
 
     def wait_for_topic(self, topic: str, publishers: int = 1, timeout_s: float = 5.0) -> None:
-        """Wait until ``topic`` (absolute, or relative to ``/mgs``) has at least
+        """Wait until ``topic`` (absolute, or relative to the twin's namespace) has at least
         ``publishers`` publishers other than the twin's own; :class:`TwinError`
         naming the topic and what publishes it otherwise."""
         self.start()
-        full = topic if topic.startswith("/") else f"/mgs/{topic}"
+        full = topic if topic.startswith("/") else f"/{self.namespace}/{topic}"
         own = {n.get_fully_qualified_name() for n in self.twin.extra}
         node = self.twin.coordinator
 
@@ -510,7 +555,7 @@ class TwinHandle:
 
     # -- reading ---------------------------------------------------------------------
     def _port(self, name: str) -> str:
-        p = _resolve_port(name)
+        p = _resolve_port(name, self.namespace)
         if p not in self.ports:
             raise HarnessError(f"port {p!r} is not collected by this twin; collected: {list(self.ports)} "
                                f"(pass ports= to the fixture)")
@@ -605,6 +650,8 @@ class TwinHandle:
                 _stop_process(proc, first_wait_s=0.0 if name in self.ordinary else 5.0)
             for proc in reversed(list(self._beside.values())):
                 _stop_process(proc, first_wait_s=0.0)
+            if hasattr(self, "_cpus_before"):
+                _pin_threads(os.getpid(), self._cpus_before)
             self._stack.close()
 
     def discard(self) -> None:
@@ -633,6 +680,20 @@ class TwinHandle:
 
     def __exit__(self, *exc) -> None:
         self.discard()
+
+
+def _pin_threads(pid: int, cpus: set) -> None:
+    """Every thread of process ``pid`` onto ``cpus`` (affinity is per thread on Linux; threads
+    made later inherit their creator's)."""
+    try:
+        tids = os.listdir(f"/proc/{pid}/task")
+    except FileNotFoundError:
+        return
+    for tid in tids:
+        try:
+            os.sched_setaffinity(int(tid), cpus)
+        except (ProcessLookupError, PermissionError):     # a thread that has just ended
+            pass
 
 
 def _stop_process(proc: subprocess.Popen, first_wait_s: float = 5.0, grace_s: float = 3.0) -> Optional[int]:
@@ -675,7 +736,9 @@ def _replaced_by(handle: "TwinHandle") -> str:
         if _is_builtin(m):
             continue
         if name in handle.ordinary:
-            what = f"ordinary ROS node {handle.ordinary[name].node or '?'} (sim-time lock-step)"
+            d = handle.ordinary[name]
+            every = f", every {d.period_steps} steps" if d.period_steps > 1 else ""
+            what = f"ordinary ROS node {d.node or '?'} (sim-time lock-step{every})"
         elif name in handle.external:
             what = "a lock-step participant in another process"
         else:
