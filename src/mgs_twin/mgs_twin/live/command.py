@@ -3,6 +3,8 @@ logic is :func:`mgs_twin.live.bridge.run_live` and :func:`mgs_twin.rig.emulator.
 
     mgs live [--rig CONFIG] [--bag DIR | --no-bag] [--duration S] [--domain N]
              [--wait S] [--lag-warn S] [--rig-timeout S]
+    mgs rig-emulator --from-bag BAG [--rate R] [--loop] [--drop-rate P] [--from S] [--no-noise]
+             [--clock-offset S] [--duration S] [--seed N] [--domain N]
     mgs rig-emulator [--crack RATIO] [--speed RPM] [--load NM] [--drop P]
              [--clock-offset S] [--duration S] [--pause-at S --pause-for S]
              [--bad-values P] [--speed-step AT:RPM] [--load-step AT:NM] [--seed N] [--domain N]
@@ -49,7 +51,8 @@ def add_live_parsers(sub) -> None:
     em.add_argument("--crack", type=float, default=0.0, metavar="RATIO", help="hidden pinion crack depth ratio")
     em.add_argument("--speed", type=float, default=1000.0, metavar="RPM", help="speed reference [rpm]")
     em.add_argument("--load", type=float, default=5.0, metavar="NM", help="brake torque [N*m]")
-    em.add_argument("--drop", type=float, default=0.0, metavar="P", help="frame loss probability")
+    em.add_argument("--drop", "--drop-rate", dest="drop", type=float, default=0.0, metavar="P",
+                    help="frame loss probability (seeded)")
     em.add_argument("--clock-offset", type=float, default=0.0, metavar="S", help="rig clock offset [s]")
     em.add_argument("--duration", type=float, default=0.0, metavar="S", help="wall seconds (default: forever)")
     em.add_argument("--pause-at", type=float, default=-1.0, metavar="S", help="stop publishing at S [s]")
@@ -63,9 +66,43 @@ def add_live_parsers(sub) -> None:
     em.add_argument("--warmup", type=float, default=1.0, metavar="S", help="physics warm-up before publishing [s]")
     em.add_argument("--seed", type=int, default=1, metavar="N")
     em.add_argument("--domain", type=_domain, metavar="N", help="ROS domain id 0-232 (default: ROS_DOMAIN_ID)")
+    fb = em.add_argument_group("publishing a recorded run instead of the physics (mgs_twin.rig.from_bag)")
+    fb.add_argument("--from-bag", type=Path, metavar="BAG",
+                    help="publish this twin bag (mgs run) or rig recording (mgs bag import) as the rig's drivers "
+                         "would; no physics runs")
+    fb.add_argument("--rate", type=float, default=1.0, metavar="R", help="playback rate (1: real time)")
+    fb.add_argument("--loop", action="store_true", help="loop the bag (default: stop at its end)")
+    fb.add_argument("--from", dest="from_s", type=float, default=1.0, metavar="S",
+                    help="skip the twin bag's first S seconds (its start-up) [s]")
+    fb.add_argument("--no-noise", action="store_true",
+                    help="a twin bag's data as recorded (default: the sensors' noise added once at load)")
+
+
+#: physics-emulator options that mean nothing for a recorded run, with their defaults
+_PHYSICS_ONLY = {"crack": 0.0, "speed": 1000.0, "load": 5.0, "pause_at": -1.0, "pause_for": 0.0,
+                 "bad_values": 0.0, "speed_step": [], "load_step": [], "warmup": 1.0}
+
+
+def _from_bag(a) -> int:
+    from mgs_twin.rig.from_bag import FromBagError, FromBagOptions, run_from_bag
+    given = [k for k, d in _PHYSICS_ONLY.items() if getattr(a, k) != d]
+    try:
+        if given:
+            raise ValueError(f"--{given[0].replace('_', '-')} is an option of the physics emulator: a recorded "
+                             f"run (--from-bag) is published as recorded")
+        opts = FromBagOptions(rate=a.rate, loop=a.loop, drop_rate=a.drop, noise=not a.no_noise,
+                              start_s=a.from_s, duration_s=a.duration, clock_offset_s=a.clock_offset,
+                              seed=a.seed)
+        run_from_bag(a.from_bag, opts, domain_id=a.domain)
+    except (FromBagError, ValueError) as exc:
+        print(f"mgs rig-emulator: {exc}", file=sys.stderr)
+        return 2
+    return 0
 
 
 def main_live(a) -> int:
+    if a.verb == "rig-emulator" and a.from_bag is not None:
+        return _from_bag(a)
     if a.verb == "rig-emulator":
         from mgs_twin.rig.emulator import EmulatorOptions, run_emulator
         try:
