@@ -1,6 +1,8 @@
 """``mgs live``: the twin beside a test rig, in real time (issue 7).
 
-What runs (one process, one ``EventsExecutor`` in one thread, :class:`LiveTwin`):
+What runs (one process, two threads: the twin's ``EventsExecutor``, :class:`LiveTwin`, and
+the rig bridge's own, :class:`RigThread`, so that a slow twin never delays the rig's
+diagnosis; the two meet only through queues, see "Threads" below):
 
 * the full twin (controller, motor, gearbox: the healthy prediction) paced
   to the wall clock (``CoordinatorNode`` pacing ``"realtime"``, rate 1);
@@ -102,6 +104,20 @@ message naming the signal and when its data stopped.  Shorter silences leave
 the run OK.  The summary's verdict per rig subsystem says when it was made and,
 when the rig's data stopped after it, that no verdict was made since.
 
+Threads
+-------
+The rig bridge (its subscriptions, the rig monitor, its statuses) spins its own
+executor in its own thread: a twin step that takes long (a slow machine, a tiny
+exchange step) holds the twin's thread, never the rig's verdicts (the
+monitor's numpy work and the executors' waits release the GIL; tested with a
+twin slowed to a sleep per step, tests/test_live_threads.py).  What crosses
+between them goes through queues (``collections.deque``, atomic appends):
+the rig's messages for the bag (written by the twin's thread, which owns the
+bag writer: :meth:`RigBridgeNode.drain_to_bag`, after every executor turn and
+before the bag is closed) and the operating-point changes for the coordinator
+(:meth:`RigBridgeNode.apply_follow_events`).  The bridge only reads the twin's
+state (the coordinator's progress, the twin monitor's latest results).
+
 Shaft speed against the reference
 ---------------------------------
 A shaft unit wrong by a constant factor (rpm configured for a driver that
@@ -158,6 +174,8 @@ SPEED_MISMATCH_S = 3.0
 #: Windows in a row a rig subsystem must hold WARN (ERROR) before it is reported
 #: (module docstring, "Alarm rule").
 CONFIRM_WINDOWS = 3
+#: the bridge's periodic work [s]: following the rig, statuses (every 5th), staleness
+TICK_S = 0.1
 #: reliable, 2 s of the 1 kHz encoder: a busy moment of the executor loses nothing.
 RIG_QOS = QoSProfile(depth=2000, reliability=ReliabilityPolicy.RELIABLE)
 #: common rig types decoded by generated CDR decoders (mgs_twin.wire.cdr; ~10x cheaper than
@@ -292,17 +310,21 @@ class RigBridgeNode(Node):
         self._shaft_n = 0
         self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", CONTROL_QOS)
         self._topics_in_bag: Dict[str, str] = {}
+        #: crossing to the twin's thread (module docstring, "Threads")
+        self._to_bag: Deque[Tuple[SignalConfig, bytes, int, Optional[int]]] = collections.deque()
+        self._events_out: Deque[Tuple[float, str, float]] = collections.deque()
+        self.rig_subscriptions: List[Tuple[Any, Callable[..., None]]] = []
         handlers = {"shaft": self._on_shaft, "speed_ref": self._on_speed_ref,
                     "brake_torque": self._on_brake, "vibration": self._on_vibration,
                     "currents": self._on_currents}
         for name, sig in config.signals.items():
             cls = message_class(sig.type)
 
-            def cb(data, name=name, sig=sig, cls=cls, h=handlers[name]):
-                self._receive(name, sig, cls, bytes(data), h)
+            def cb(data, name=name, sig=sig, cls=cls, h=handlers[name], recv_wall=None):
+                self._receive(name, sig, cls, bytes(data), h, recv_wall)
 
-            self.create_subscription(cls, sig.topic, cb, RIG_QOS, raw=True)
-        self.create_timer(0.1, self._tick, clock=steady_clock())
+            self.rig_subscriptions.append((self.create_subscription(cls, sig.topic, cb, RIG_QOS, raw=True), cb))
+        self.tick_timer = self.create_timer(TICK_S, self._tick, clock=steady_clock())
 
     # ------------------------------------------------------------- time bases
     def wall_s(self) -> float:
@@ -350,6 +372,29 @@ class RigBridgeNode(Node):
                 self._bag_append(w, e_sig, e_data, 0, e_pub)
         self._bag_append(w, sig, data, max(recv_wall_ns - self.sim0_wall_ns, 0), pub)
 
+    def drain_to_bag(self) -> None:
+        """Write the rig messages received so far into the bag (or keep them as early
+        messages, :meth:`_bag_write`); called by the thread that owns the bag writer."""
+        q = self._to_bag
+        while q:
+            sig, data, recv_wall, stamp = q.popleft()
+            try:
+                self._bag_write(sig, data, recv_wall, stamp)
+            except Exception as exc:  # noqa: BLE001 - counted and reported; the twin runs on
+                self.bag_errors += 1
+                if self.bag_errors == 1:
+                    self.get_logger().error(f"cannot record the rig's {sig.topic} into the bag: {exc}")
+
+    def apply_follow_events(self) -> None:
+        """Schedule the operating-point changes decided by :meth:`_follow` on the coordinator
+        (the twin's thread: the coordinator is not thread-safe)."""
+        q, c = self._events_out, self.coordinator
+        while q and c is not None and not c.done.done():
+            wall, port, v = q.popleft()
+            e = c.schedule_event(port, v)         # effective at the current horizon: deterministic
+            self.follow_events.append((wall, port, v))
+            self.get_logger().info(f"following the rig: {port} = {v:.4g} from t = {e.effective_ns * 1e-9:.3f} s")
+
     def _bag_append(self, w, sig: SignalConfig, data: bytes, log_t: int, pub: int) -> None:
         if sig.topic not in self._topics_in_bag:
             w.add_topic(sig.topic, sig.type, QosProfileSpec.from_rclpy(RIG_QOS))
@@ -361,8 +406,27 @@ class RigBridgeNode(Node):
         st.last_reason = reason
         st.last_rejected_mono = time.monotonic()
 
-    def _receive(self, name: str, sig: SignalConfig, cls, data: bytes, handler) -> None:
-        recv_wall = time.time_ns()
+    def take_all(self) -> int:
+        """Take every rig message waiting in the subscriptions' queues and handle it (without
+        an executor: :class:`RigThread`); the receive time is the middleware's, when it
+        gives one.  Returns how many were taken."""
+        n = 0
+        for sub, cb in self.rig_subscriptions:
+            while True:
+                with sub.handle:
+                    got = sub.handle.take_message(sub.msg_type, sub.raw)
+                if got is None:
+                    break
+                info = got[1] if len(got) > 1 else None
+                recv = info.get("received_timestamp", 0) if isinstance(info, dict) else 0
+                cb(got[0], recv_wall=recv if recv > 0 else None)
+                n += 1
+        return n
+
+    def _receive(self, name: str, sig: SignalConfig, cls, data: bytes, handler,
+                 recv_wall: Optional[int] = None) -> None:
+        if recv_wall is None:
+            recv_wall = time.time_ns()
         st = self.stats[name]
         st.received += 1
         now = time.monotonic()
@@ -385,12 +449,8 @@ class RigBridgeNode(Node):
             stamp = recv_wall + self.offset_ns       # unstamped: receive time on the rig's clock
         else:
             stamp = None
-        try:                                         # recorded as received, garbage included
-            self._bag_write(sig, data, recv_wall, stamp if sig.stamped else None)
-        except Exception as exc:  # noqa: BLE001 - counted and reported; the twin runs on
-            self.bag_errors += 1
-            if self.bag_errors == 1:
-                self.get_logger().error(f"cannot record the rig's {sig.topic} into the bag: {exc}")
+        # recorded as received, garbage included, by the thread that owns the bag (drain_to_bag)
+        self._to_bag.append((sig, data, recv_wall, stamp if sig.stamped else None))
         if stamp is None:
             return                                   # no clock estimate yet: cannot place it in time
         handler(st, sig, msg, stamp)
@@ -655,11 +715,9 @@ class RigBridgeNode(Node):
         if self._pending_change < 2:
             return
         self._pending_change = 0
-        for port, v in changes:
-            e = c.schedule_event(port, v)         # effective at the current horizon: deterministic
+        for port, v in changes:                   # scheduled by the twin's thread (apply_follow_events)
             self.twin_op[0 if port == "speed_ref" else 1] = v
-            self.follow_events.append((self.wall_s(), port, v))
-            self.get_logger().info(f"following the rig: {port} = {v:.4g} from t = {e.effective_ns * 1e-9:.3f} s")
+            self._events_out.append((self.wall_s(), port, v))
 
     def _tick(self) -> None:
         now = time.monotonic()
@@ -817,10 +875,11 @@ class LiveRecorderNode(RecorderNode):
 
 
 class LiveTwin(Twin):
-    """:class:`mgs_twin.lockstep.runtime.Twin` built into an existing context and executor (where
-    the rig bridge already runs), so the bridge, the twin and its listeners share one
-    EventsExecutor in one thread (a second executor in a thread measured 0.4-0.65x
-    real time here: every lock-step hop then waits for the GIL)."""
+    """:class:`mgs_twin.lockstep.runtime.Twin` built into an existing context and executor, so
+    the twin's participants, coordinator and listeners share one EventsExecutor in one thread
+    (splitting the twin over two executors in two threads measured 0.4-0.65x real time here:
+    every lock-step hop then waits for the GIL); the rig bridge, which exchanges no lock-step
+    message, spins in its own thread (:class:`RigThread`)."""
 
     def __init__(self, spec, context, executor, *, pacing: str = "realtime", rate: float = 1.0,
                  stall_timeout_s: float = 5.0, extra_nodes: Callable[[Any], Any] = lambda ctx: ()):
@@ -828,6 +887,60 @@ class LiveTwin(Twin):
         self.context = context
         self.executor = executor
         self._wire(spec.participants, extra_nodes, pacing=pacing, rate=rate, stall_timeout_s=stall_timeout_s)
+
+
+def _spin(executor, seconds: float) -> None:
+    """Spin ``executor`` for ``seconds``; None: the node spins in its own thread, just wait."""
+    t_end = time.monotonic() + seconds
+    while time.monotonic() < t_end:
+        if executor is None:
+            time.sleep(min(0.01, max(0.0, t_end - time.monotonic())))
+        else:
+            executor.spin_once(timeout_sec=0.01)
+
+
+class RigThread:
+    """The rig bridge in a thread of its own (module docstring, "Threads"): every
+    ``period_s`` it takes the rig's messages waiting in the bridge's subscriptions
+    (:meth:`RigBridgeNode.take_all`) and runs the bridge's periodic work
+    (:meth:`RigBridgeNode._tick`, every ``TICK_S``).  An exception there ends the
+    thread and is kept in ``error`` (run_live then ends the run, naming it).
+
+    No executor: a second EventsExecutor spun in this thread beside the twin's starved
+    both (measured under load: this thread ran ~2 times a second, the twin at 0.3x
+    real time); taking in batches every 10 ms is ~100 hand-overs of the GIL a second
+    instead of one per message (~1,300), and the messages wait in their reader queues
+    meanwhile (``RIG_QOS``: 2 s of the encoder)."""
+
+    def __init__(self, bridge: "RigBridgeNode", period_s: float = 0.01):
+        import threading
+        self.error: Optional[BaseException] = None
+        self.bridge = bridge
+        self.period_s = period_s
+        bridge.tick_timer.cancel()                # ticked from here
+        self._stop = threading.Event()
+        self.thread = threading.Thread(target=self._spin, name="mgs-rig-bridge", daemon=True)
+        self.thread.start()
+
+    def _spin(self) -> None:
+        b = self.bridge
+        next_tick = time.monotonic()
+        try:
+            while not self._stop.wait(self.period_s):
+                b.take_all()
+                now = time.monotonic()
+                if now >= next_tick:
+                    next_tick = max(next_tick + TICK_S, now)
+                    b._tick()
+        except BaseException as exc:  # noqa: BLE001 - reported by run_live, which ends the run
+            self.error = exc
+
+    def alive(self) -> bool:
+        return self.thread.is_alive()
+
+    def stop(self) -> None:
+        self._stop.set()
+        self.thread.join(timeout=10.0)
 
 
 def wait_for_rig(bridge: RigBridgeNode, executor, wait_s: float,
@@ -842,9 +955,7 @@ def wait_for_rig(bridge: RigBridgeNode, executor, wait_s: float,
     deadline = time.monotonic() + wait_s
     seen: Dict[str, str] = {}
     while True:
-        t_spin = time.monotonic() + 0.05
-        while time.monotonic() < t_spin:
-            executor.spin_once(timeout_sec=0.01)
+        _spin(executor, 0.05)
         advertised = {}                       # publishers' types only (our subscriptions declare the config's)
         for sig in config.signals.values():
             types = sorted({i.topic_type for i in bridge.get_publishers_info_by_topic(sig.topic)})
@@ -878,7 +989,7 @@ def wait_for_rig(bridge: RigBridgeNode, executor, wait_s: float,
     # twin is built (the executor does not run while it is)
     t_diag = time.monotonic() + 3.0
     while len(bridge.results) < bridge.confirm_windows and time.monotonic() < t_diag:
-        executor.spin_once(timeout_sec=0.01)
+        _spin(executor, 0.01)
     speed, load = bridge._rig_op(time.monotonic(), window_s=1.0)
     log(f"rig {config.name!r}: all {len(seen)} topics up; operating point {speed * 60 / (2 * math.pi):.1f} rpm, "
         f"{load:.2f} N*m")
@@ -967,9 +1078,13 @@ class LiveReport:
 def run_live(config: RigConfig, *, bag_dir: Optional[Path] = None, record: bool = True,
              duration_s: float = 0.0, domain_id: Optional[int] = None, wait_s: float = 15.0,
              lag_warn_s: float = 0.25, rig_timeout_s: float = RIG_TIMEOUT_S,
-             log: Callable[[str], None] = print) -> LiveReport:
+             log: Callable[[str], None] = print,
+             on_twin: Optional[Callable[["LiveTwin"], None]] = None, rig_thread: bool = True) -> LiveReport:
     """Run the twin beside the rig ``config`` for ``duration_s`` of wall time (0: until
     Ctrl-C); see the module docstring.  Raises LiveError / RigConfigError at start-up.
+    ``on_twin(twin)`` sees the twin once it is built, before its first step (tests slow it).
+    ``rig_thread=False``: the rig bridge in the twin's executor and thread, as before issue 18
+    (for comparison: a slow twin then delays the rig's verdicts).
     A rig silent for ``rig_timeout_s`` ends the run as failed ("A rig that goes silent").
     The run holds its ROS domain (:mod:`mgs_twin.guard.domain_lock`)."""
     from mgs_twin.guard.domain_lock import describe_run, domain_lock
@@ -979,11 +1094,12 @@ def run_live(config: RigConfig, *, bag_dir: Optional[Path] = None, record: bool 
     run = describe_run(f"live run beside rig {config.name!r} (mgs live)", bag=bag_dir if record else "none")
     with domain_lock(effective_domain(domain_id), run):
         return _run_live(config, bag_dir=bag_dir, record=record, duration_s=duration_s, domain_id=domain_id,
-                         wait_s=wait_s, lag_warn_s=lag_warn_s, rig_timeout_s=rig_timeout_s, log=log)
+                         wait_s=wait_s, lag_warn_s=lag_warn_s, rig_timeout_s=rig_timeout_s, log=log,
+                         on_twin=on_twin, rig_thread=rig_thread)
 
 
 def _run_live(config: RigConfig, *, bag_dir, record, duration_s, domain_id, wait_s, lag_warn_s,
-              rig_timeout_s, log) -> LiveReport:
+              rig_timeout_s, log, on_twin=None, rig_thread=True) -> LiveReport:
     from mgs_twin.api import ALL_PORTS, _params_yaml, software_version
     from mgs_twin.lockstep.protocol import DEFAULT_WINDOW_STEPS
     from mgs_twin.diagnosis.monitor_node import MonitorNode
@@ -1013,10 +1129,14 @@ def _run_live(config: RigConfig, *, bag_dir, record, duration_s, domain_id, wait
                            writer_getter=writer)
     bridge.mono0 = mono0
     bridge.rig_timeout_s = rig_timeout_s
-    executor.add_node(bridge)
+    rig = None
+    if rig_thread:
+        rig = RigThread(bridge)               # the rig's own thread (module docstring, "Threads")
+    else:
+        executor.add_node(bridge)
     twin = None
     try:
-        speed, load = wait_for_rig(bridge, executor, wait_s, log)
+        speed, load = wait_for_rig(bridge, None if rig_thread else executor, wait_s, log)
         # the run ends after duration_s of wall time (a twin that lags has simulated less);
         # the scenario only has to be longer
         sim_s = math.ceil(duration_s) + 60 if duration_s else 7 * 86400
@@ -1059,6 +1179,8 @@ def _run_live(config: RigConfig, *, bag_dir, record, duration_s, domain_id, wait
                 startup[0] = time.monotonic() - mono0
 
         twin.coordinator.on_progress = on_progress
+        if on_twin is not None:
+            on_twin(twin)
         log(f"live twin up in {time.monotonic() - mono0:.1f} s; following the rig "
             f"({'for %g s' % duration_s if duration_s else 'until Ctrl-C'})")
         c = twin.coordinator
@@ -1073,6 +1195,10 @@ def _run_live(config: RigConfig, *, bag_dir, record, duration_s, domain_id, wait
             deadline = None
             while not c.done.done():
                 executor.spin_once(timeout_sec=0.1)
+                bridge.drain_to_bag()
+                bridge.apply_follow_events()
+                if rig is not None and not rig.alive() and bridge.lost is None:
+                    bridge.lost = f"the rig bridge failed: {type(rig.error).__name__}: {rig.error}"
                 if deadline is None and c.started:
                     deadline = time.monotonic() + duration_s if duration_s else math.inf
                 if deadline is not None and time.monotonic() >= deadline and not c.done.done():
@@ -1088,6 +1214,9 @@ def _run_live(config: RigConfig, *, bag_dir, record, duration_s, domain_id, wait
             stop("interrupted (Ctrl-C)")
             result = c.done.result()
     finally:
+        if rig is not None:
+            rig.stop()                   # no more rig messages: what was received goes into the bag
+        bridge.drain_to_bag()
         rec = made.get("recorder")
         if rec is not None:
             rec.close_at_exit(log)
