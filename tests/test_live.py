@@ -1,7 +1,11 @@
 """``mgs live`` beside ``mgs rig-emulator`` (issue 7), and the rig configuration.
 
 The emulator runs in its own process (as a rig would), the live twin in the
-test's process, on a private ROS domain.  Durations are short for the suite;
+test's process, on a private ROS domain.  The alarm and real-time tests use the
+from-bag emulator (``--from-bag``: a twin bag recorded once per session, published
+without physics, so the live twin has the machine to itself, issue 18); the tests of
+what only the physics emulator can do (operating-point steps, a pause, garbage values)
+use it.  Durations are short for the suite;
 the 10-minute healthy run of the issue is the same test with
 ``MGS_LIVE_HEALTHY_S=600``, and ``MGS_LIVE_STRICT_RT=1`` also asserts that
 real time is kept (lag p99 < 0.25 s): run it on an otherwise idle machine::
@@ -66,6 +70,13 @@ def test_config_errors_name_what_is_wrong(edit, words):
 
 
 # ---------------------------------------------------------------- live against the emulator
+def _from_bag(domain, bag, *args):
+    """``mgs rig-emulator --from-bag BAG --loop`` in its own process, once it publishes (a rig
+    already running when ``mgs live`` starts)."""
+    from mgs_twin.rig.from_bag import EmulatorProcess
+    return EmulatorProcess(bag, domain, "--loop", *args)
+
+
 def _emulator(domain, *args):
     return subprocess.Popen([sys.executable, "-m", "mgs_twin.cli", "rig-emulator", "--domain", str(domain),
                              *map(str, args)], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
@@ -73,6 +84,8 @@ def _emulator(domain, *args):
 
 def _stop(p):
     """Stop the emulator (SIGINT: it shuts its node down cleanly); its stderr."""
+    if hasattr(p, "lines"):                 # an EmulatorProcess (from-bag)
+        return p.stop()
     if p.poll() is None:
         p.send_signal(signal.SIGINT)
     try:
@@ -98,14 +111,14 @@ def test_topic_that_never_appears_is_a_clear_error(domain_id):
 
 @pytest.mark.ros
 @pytest.mark.slow
-def test_hidden_crack_raises_gear_mesh_alarm_within_5_s(domain_id, tmp_path):
+def test_hidden_crack_raises_gear_mesh_alarm_within_5_s(domain_id, tmp_path, live_recordings):
     """Issue 7: hidden 50 % crack -> WARN/ERROR for the gear mesh within 5 s of wall
     time (counted from the start of ``run_live``, rig discovery and twin start-up
     included); everything in one bag."""
     from mgs_twin.bag import info
     from mgs_twin.bag.reader import read_messages
     from mgs_twin.live.bridge import ERROR, WARN, confirmed_levels, run_live
-    emu = _emulator(domain_id, "--crack", 0.5, "--duration", 30)
+    emu = _from_bag(domain_id, live_recordings["cracked"])
     try:
         rep = run_live(load_rig_config(), bag_dir=tmp_path / "bag", duration_s=5.0, domain_id=domain_id,
                        wait_s=20, log=lambda s: None)
@@ -132,11 +145,11 @@ def test_hidden_crack_raises_gear_mesh_alarm_within_5_s(domain_id, tmp_path):
 @pytest.mark.ros
 @pytest.mark.slow
 @pytest.mark.parametrize("duration_s", [HEALTHY_S])
-def test_healthy_rig_raises_no_alarm_and_keeps_real_time(domain_id, duration_s):
+def test_healthy_rig_raises_no_alarm_and_keeps_real_time(domain_id, duration_s, live_recordings):
     """Issue 7: healthy emulator -> no WARN/ERROR on any rig subsystem over the run; the
     twin keeps pace (lag p99 reported and bounded)."""
     from mgs_twin.live.bridge import ERROR, OK, WARN, run_live
-    emu = _emulator(domain_id, "--duration", duration_s + 30)
+    emu = _from_bag(domain_id, live_recordings["healthy"])
     try:
         rep = run_live(load_rig_config(), record=False, duration_s=duration_s, domain_id=domain_id,
                        wait_s=20, log=lambda s: None)

@@ -1,14 +1,11 @@
 """``mgs diagnose`` of a bag ``mgs live`` recorded (issue 12, item 6): the rig is the
 diagnosed machine (the emulator's hidden crack), the twin's residuals reported apart.
 
-One live run of the emulator per case (as tests/test_live.py does), then the offline
+One live run beside the from-bag emulator per case (a healthy and a cracked twin bag
+recorded once per session: the ``live_recordings`` fixture), then the offline
 diagnosis of its bag against the twin's healthy prediction at the rig's measured
 operating point (mgs_twin.diagnosis.live_bag)."""
 from __future__ import annotations
-
-import signal
-import subprocess
-import sys
 
 import pytest
 
@@ -17,22 +14,12 @@ from mgs_twin.rig.config import load_rig_config
 LIVE_S = 6.0
 
 
-def _live_bag(domain, bag, *emulator_args):
+def _live_bag(domain, bag, recording):
     from mgs_twin.live.bridge import run_live
-    emu = subprocess.Popen([sys.executable, "-m", "mgs_twin.cli", "rig-emulator", "--domain", str(domain),
-                            "--duration", "40", *map(str, emulator_args)],
-                           stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-    try:
+    from mgs_twin.rig.from_bag import EmulatorProcess
+    with EmulatorProcess(recording, domain, "--loop"):
         rep = run_live(load_rig_config(), bag_dir=bag, duration_s=LIVE_S, domain_id=domain, wait_s=20,
                        log=lambda s: None)
-    finally:
-        if emu.poll() is None:
-            emu.send_signal(signal.SIGINT)
-        try:
-            emu.communicate(timeout=10)
-        except subprocess.TimeoutExpired:
-            emu.kill()
-            emu.communicate()
     assert rep.ok, rep.message
     return rep
 
@@ -44,7 +31,7 @@ def _steady_gear(windows):
 
 @pytest.mark.ros
 @pytest.mark.slow
-def test_live_bag_diagnoses_the_rig_with_twin_residuals_apart(domain_id, tmp_path):
+def test_live_bag_diagnoses_the_rig_with_twin_residuals_apart(domain_id, tmp_path, live_recordings):
     """Hidden 50 % crack: gear mesh WARN/ERROR in the majority of the steady diagnosed
     windows; healthy rig: none.  The report names the rig; the residuals are rig - twin
     (the crack raises the rig's mesh energy above the twin's; the operating points agree)."""
@@ -54,8 +41,8 @@ def test_live_bag_diagnoses_the_rig_with_twin_residuals_apart(domain_id, tmp_pat
     # the same bag name: the twin reference made for the healthy bag covers the cracked one
     # (TwinContext names the bag), so the batch twin runs once
     healthy, cracked = tmp_path / "healthy" / "bag", tmp_path / "crack" / "bag"
-    _live_bag(domain_id, healthy, "--crack", 0.0)
-    _live_bag(domain_id, cracked, "--crack", 0.5)
+    _live_bag(domain_id, healthy, live_recordings["healthy"])
+    _live_bag(domain_id, cracked, live_recordings["cracked"])
     assert _is_live_bag(cracked)
     cache = []
     from mgs_twin.diagnosis.monitoring import MONITOR_PORTS

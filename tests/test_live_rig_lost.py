@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import signal
 import subprocess
-import sys
 import time
 
 import pytest
@@ -22,12 +21,9 @@ from mgs_twin.rig.config import parse_rig_config, rigs_dir
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
 
-def _emulator(domain, *args):
-    return subprocess.Popen([sys.executable, "-m", "mgs_twin.cli", "rig-emulator", "--domain", str(domain),
-                             *map(str, args)], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-
-
 def _stop(p):
+    if hasattr(p, "lines"):                 # an EmulatorProcess (from-bag)
+        return p.stop()
     if p.poll() is None:
         p.send_signal(signal.SIGINT)
     try:
@@ -37,8 +33,10 @@ def _stop(p):
         return p.communicate()[1]
 
 
-def test_a_rig_that_goes_silent_fails_the_run_and_says_when_its_data_stopped(domain_id, capfd):
-    emu = _emulator(domain_id, "--pause-at", 15.0, "--pause-for", 1000, "--duration", 120)
+def test_a_rig_that_goes_silent_fails_the_run_and_says_when_its_data_stopped(domain_id, capfd, live_recordings):
+    # the from-bag emulator without --loop stops after the bag's 11 s: the rig goes silent
+    from mgs_twin.rig.from_bag import EmulatorProcess
+    emu = EmulatorProcess(live_recordings["healthy"], domain_id)
     t0 = time.monotonic()
     try:
         rc = cli.main(["live", "--no-bag", "--duration", "40", "--rig-timeout", "3", "--wait", "30",
@@ -54,7 +52,7 @@ def test_a_rig_that_goes_silent_fails_the_run_and_says_when_its_data_stopped(dom
     assert time.monotonic() - t0 < 40, "the run should stop when the rig is lost, not at --duration"
 
 
-def test_a_shaft_unit_wrong_by_ten_is_reported_naming_the_unit_that_fits(domain_id):
+def test_a_shaft_unit_wrong_by_ten_is_reported_naming_the_unit_that_fits(domain_id, live_recordings):
     """The emulator publishes rad/s; a config saying rpm reads the shaft 9.55x too slow."""
     from mgs_twin.live.bridge import WARN, run_live
     text = (rigs_dir() / "emulator.yaml").read_text()
@@ -62,7 +60,8 @@ def test_a_shaft_unit_wrong_by_ten_is_reported_naming_the_unit_that_fits(domain_
     wrong = text[:shaft] + text[shaft:].replace("unit: rad/s", "unit: rpm", 1)
     cfg = parse_rig_config(wrong, "wrong_unit.yaml")
     assert cfg.signals["shaft"].unit == "rpm"
-    emu = _emulator(domain_id, "--duration", 60)
+    from mgs_twin.rig.from_bag import EmulatorProcess
+    emu = EmulatorProcess(live_recordings["healthy"], domain_id, "--loop")
     try:
         rep = run_live(cfg, record=False, duration_s=8.0, domain_id=domain_id, wait_s=30, log=lambda s: None)
     finally:

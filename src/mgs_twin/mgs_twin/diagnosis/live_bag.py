@@ -147,8 +147,9 @@ def diagnose_live_bag(bag_dir: Path, metadata: Dict[str, Dict[str, str]], twin_p
                 continue
             seen["messages"] += 1
             if stamp is not None and stamp > 0:
-                d = m.publish_time_ns - m.log_time_ns
-                seen["base"] = d if seen["base"] is None else min(seen["base"], d)
+                if m.log_time_ns > 0:       # not one received before the twin's clock (logged at 0)
+                    d = m.publish_time_ns - m.log_time_ns
+                    seen["base"] = d if seen["base"] is None else min(seen["base"], d)
             else:
                 stamp = m.publish_time_ns + offset_ns     # unstamped: receive time on the rig's clock
             yield name, stamp, (sig, msg)
