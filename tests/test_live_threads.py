@@ -45,14 +45,15 @@ def test_a_slow_twin_never_delays_the_rigs_verdicts(domain_id, live_recordings):
     assert rep.sim_s < 0.3 * (rep.wall_s - rep.startup_s), rep.summary()
     assert not rep.realtime_kept
     # the rig's verdicts keep their cadence while the twin runs: a window every 0.24 s of data,
-    # none 2 s after the one before (the twin's thread is held ~6.4 s at a time; measured on a
-    # machine at load 13: gaps up to 1.2 s, most under 0.6 s)
+    # none 3 s after the one before (the twin's thread is held ~6.4 s at a time).  Measured at
+    # load 9-13 on the 2 cores: 74 windows of ~73 expected, gaps up to 1.2-2.0 s; with the bridge
+    # in the twin's thread (rig_thread=False) 2 windows of ~31 expected in 8 s
     t_twin = rep.startup_s
     ts = np.array([t for t, r in rep.rig_windows if t > t_twin + 0.5])
     span = rep.wall_s - t_twin - 0.5
     assert len(ts) >= 0.8 * span / 0.24, (len(ts), span)
     gaps = np.diff(ts)
-    assert gaps.max() < 2.0, np.sort(gaps)[-5:]
+    assert gaps.max() < 3.0, np.sort(gaps)[-5:]
     # and the hidden crack is confirmed within 5 s of the start, as with a twin that keeps up
     first = rep.first("mgs/rig/gear mesh", (WARN, ERROR))
     assert first is not None and first <= 5.0, rep.summary()
