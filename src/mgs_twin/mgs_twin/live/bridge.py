@@ -106,11 +106,13 @@ when the rig's data stopped after it, that no verdict was made since.
 
 Threads
 -------
-The rig bridge (its subscriptions, the rig monitor, its statuses) spins its own
-executor in its own thread: a twin step that takes long (a slow machine, a tiny
-exchange step) holds the twin's thread, never the rig's verdicts (the
-monitor's numpy work and the executors' waits release the GIL; tested with a
-twin slowed to a sleep per step, tests/test_live_threads.py).  What crosses
+The rig bridge (its subscriptions, the rig monitor, its statuses) runs in a thread
+of its own (:class:`RigThread`: it takes what waits in its subscriptions every 10 ms,
+no executor): a twin step that takes long (a slow machine, a tiny exchange step)
+holds the twin's thread, never the rig's verdicts (the GIL is shared: Python
+hands it over every 5 ms, and waits and numpy release it; tested with a twin
+slowed to a sleep per step, tests/test_live_threads.py).  The rig messages'
+receive time is the middleware's (``received_timestamp``), not when they are taken.  What crosses
 between them goes through queues (``collections.deque``, atomic appends):
 the rig's messages for the bag (written by the twin's thread, which owns the
 bag writer: :meth:`RigBridgeNode.drain_to_bag`, after every executor turn and
