@@ -69,16 +69,18 @@ def run_kind(kind: str, bag: Path, duration_s: float, rig_thread: bool = True) -
     load0 = os.getloadavg()[0]
     with private_domain() as domain:
         emu = EmulatorProcess(bag, domain, "--loop")     # a rig already publishing when mgs live starts
-        cpu0, t0 = time.process_time(), time.monotonic()
+        cpu0, t0, emu_cpu0 = time.process_time(), time.monotonic(), emu.cpu_s()
         try:
             rep = run_live(load_rig_config(), record=False, duration_s=duration_s, domain_id=domain, wait_s=30,
                            log=lambda s: None, rig_thread=rig_thread)
         finally:
             cpu, wall = time.process_time() - cpu0, time.monotonic() - t0
+            emu_share = (emu.cpu_s() - emu_cpu0) / wall              # measured from outside (/proc)
             err = emu.stop()
     load1 = os.getloadavg()[0]
     m = re.search(r"CPU ([0-9.]+) s = ([0-9.]+) % of a core", err)
-    emu_cpu = f"{m.group(2)} % of a core" if m else f"not reported ({err.strip()[-200:]!r})"
+    emu_cpu = (f"{100 * emu_share:.1f} % of a core (/proc, over the live run)"
+               + (f"; its own report {m.group(2)} %" if m else "; no report of its own at its end"))
     print(f"\n{kind}: {bag.name}, {duration_s:g} s wall, the rig bridge "
           f"{'in its own thread' if rig_thread else 'in the twin thread (before issue 18)'}; load average "
           f"{load0:.2f} at start, {load1:.2f} at end")

@@ -502,6 +502,16 @@ class EmulatorProcess:
                 err = self.stop()
                 raise RuntimeError(f"the from-bag emulator {why}: {err.strip()[-500:]}")
 
+    def cpu_s(self) -> float:
+        """The emulator process's CPU time so far (user + system, /proc) [s]; NaN once it is gone."""
+        import os
+        try:
+            with open(f"/proc/{self.proc.pid}/stat") as f:
+                fields = f.read().rsplit(")", 1)[1].split()
+            return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+        except (OSError, IndexError, ValueError):
+            return math.nan
+
     def _read(self) -> None:
         for line in self.proc.stderr:
             self.lines.append(line)
