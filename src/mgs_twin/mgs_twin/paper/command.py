@@ -10,7 +10,7 @@ def add_paper_parsers(sub) -> None:
     pp = sub.add_parser("paper", help="run the paper's Section 3-4 study; write its figures and claim page")
     pp.add_argument("--out", type=Path, default=Path("docs/paper"), help="folder (default: docs/paper)")
     pp.add_argument("--quick", action="store_true", help="short runs and two variants (a smoke test)")
-    pp.add_argument("--duration", type=float, metavar="S", help="simulated seconds per run (default 4)")
+    pp.add_argument("--duration", type=float, metavar="S", help="simulated seconds per run (default 4; 2.2 with --quick)")
     dm = sub.add_parser("detectability", help="map what the motor current and the vibration can detect")
     dm.add_argument("--out", type=Path, default=Path("docs"), help="folder of the page and plot (default: docs)")
     dm.add_argument("--quick", action="store_true", help="a small grid with short runs (a smoke test)")

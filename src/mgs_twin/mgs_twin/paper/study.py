@@ -14,7 +14,7 @@ together) to find which one decides the crack's signature.
 :func:`run_paper` runs every case once (cached by its spec), computes the
 claims (:mod:`.claims`), writes the PNGs (:mod:`.figures`) and ``README.md``
 into ``out``, and returns a :class:`PaperResult`.  ``quick=True`` shortens
-every run and keeps two variants (the test's setting).
+every run (2.2 s) and keeps two variants (the test's setting).
 """
 from __future__ import annotations
 
@@ -151,7 +151,10 @@ def run_paper(out: Path, quick: bool = False, log: Callable[[str], None] = print
     t0 = time.monotonic()
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    dur = duration_s if duration_s is not None else (1.6 if quick else 4.0)
+    # quick: 1.2 s analysed after the 1 s settling = 20 pinion revolutions at 1000 rpm, the shortest
+    # span over which the healthy f_r line is resolved (0.6 s gave a leakage-dominated 0.014 % of f_m
+    # at the paper point against 0.05-0.07 % over 1.2-1.8 s)
+    dur = duration_s if duration_s is not None else (2.2 if quick else 4.0)
     settle = settle_s if settle_s is not None else 1.0
     base = replace(PAPER_POINT, duration_s=dur, settle_s=settle)
     cache: Dict[tuple, CaseSignals] = {}
