@@ -11,7 +11,7 @@ import time
 import numpy as np
 import pytest
 
-from mgs_twin.rig.from_bag import FRAME_NS, FromBagError, FromBagOptions, load_recording
+from mgs_twin.rig.from_bag import FromBagError, FromBagOptions, load_recording
 
 
 def _bag_with(path, topics=(("/x", "std_msgs/msg/Float64"),), metadata=None):
