@@ -71,7 +71,7 @@ def add_live_parsers(sub) -> None:
     fb = em.add_argument_group("publishing a recorded run instead of the physics (mgs_twin.rig.from_bag)")
     fb.add_argument("--from-bag", type=Path, metavar="BAG",
                     help="publish this twin bag (mgs run) or rig recording (mgs bag import) as the rig's drivers "
-                         "would; no physics runs")
+                         "would; no physics runs (default: none, the physics emulator)")
     fb.add_argument("--rate", type=float, default=1.0, metavar="R", help="playback rate (1: real time)")
     fb.add_argument("--loop", action="store_true", help="loop the bag (default: stop at its end)")
     fb.add_argument("--from", dest="from_s", type=float, default=1.0, metavar="S",
