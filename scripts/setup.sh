@@ -45,10 +45,13 @@ for r in "${reqs[@]}"; do
   fi
 done
 
-# mgs_interfaces: plain CMake against the wheels (notes/ros-wheels.md).
-h=$(hash_of src/mgs_interfaces/CMakeLists.txt src/mgs_interfaces/package.xml src/mgs_interfaces/msg/* src/mgs_interfaces/srv/* ros2_ws/requirements.txt)
-if ! fresh interfaces "$h"; then
-  log "building mgs_interfaces"
+# Interface packages: plain CMake against the wheels (notes/ros-wheels.md), each rebuilt when
+# its sources or the wheel set change. build_interfaces PACKAGE STAMP
+build_interfaces() {
+  local pkg=$1 stamp=$2 h build py_inc np_inc
+  h=$(hash_of src/$pkg/CMakeLists.txt src/$pkg/package.xml src/$pkg/msg/* src/$pkg/srv/* ros2_ws/requirements.txt)
+  fresh "$stamp" "$h" && return 0
+  log "building $pkg"
   py_inc=$("$PY" -c 'import sysconfig; print(sysconfig.get_paths()["include"])')
   np_inc=$("$PY" -c 'import numpy; print(numpy.get_include())')
   # Exported targets in the wheels name the wheel builder's include folders.
@@ -56,45 +59,23 @@ if ! fresh interfaces "$h"; then
     sed -i -e "s#/opt/python/cp311-cp311/lib/python3.11/site-packages/numpy/_core/include#$np_inc#g" \
            -e "s#/opt/python/cp311-cp311/include/python3.11#$py_inc#g" "$f"
   done
-  build="$ROOT/build/mgs_interfaces"
+  build="$ROOT/build/$pkg"
   rm -rf "$build"; mkdir -p "$build"
   (
     export AMENT_PREFIX_PATH="$VENV" CMAKE_PREFIX_PATH="$VENV"
     export PATH="$VENV/bin:$PATH"
-    cmake -S src/mgs_interfaces -B "$build" -DCMAKE_INSTALL_PREFIX="$VENV" \
+    cmake -S src/$pkg -B "$build" -DCMAKE_INSTALL_PREFIX="$VENV" \
       -DPython3_EXECUTABLE="$PY" -DBUILD_TESTING=OFF -DCMAKE_BUILD_TYPE=Release > "$build/cmake.log" 2>&1 \
       || { cat "$build/cmake.log"; exit 1; }
     cmake --build "$build" -j2 > "$build/build.log" 2>&1 || { tail -50 "$build/build.log"; exit 1; }
     cmake --install "$build" > "$build/install.log" 2>&1 || { tail -20 "$build/install.log"; exit 1; }
   )
-  mark interfaces "$h"
-fi
-
-# --- rosbag2_interfaces (issue 16, replay's services): rosbag2's own .srv/.msg, vendored in
-# src/rosbag2_interfaces (VENDORED.md), built like mgs_interfaces (the wheels do not ship it).
-h=$(hash_of src/rosbag2_interfaces/CMakeLists.txt src/rosbag2_interfaces/package.xml src/rosbag2_interfaces/msg/* src/rosbag2_interfaces/srv/* ros2_ws/requirements.txt)
-if ! fresh rosbag2_interfaces "$h"; then
-  log "building rosbag2_interfaces"
-  py_inc=$("$PY" -c 'import sysconfig; print(sysconfig.get_paths()["include"])')
-  np_inc=$("$PY" -c 'import numpy; print(numpy.get_include())')
-  { grep -rl "/opt/python/cp311-cp311" "$VENV/share" --include='*.cmake' 2>/dev/null || true; } | while read -r f; do
-    sed -i -e "s#/opt/python/cp311-cp311/lib/python3.11/site-packages/numpy/_core/include#$np_inc#g" \
-           -e "s#/opt/python/cp311-cp311/include/python3.11#$py_inc#g" "$f"
-  done
-  build="$ROOT/build/rosbag2_interfaces"
-  rm -rf "$build"; mkdir -p "$build"
-  (
-    export AMENT_PREFIX_PATH="$VENV" CMAKE_PREFIX_PATH="$VENV"
-    export PATH="$VENV/bin:$PATH"
-    cmake -S src/rosbag2_interfaces -B "$build" -DCMAKE_INSTALL_PREFIX="$VENV" \
-      -DPython3_EXECUTABLE="$PY" -DBUILD_TESTING=OFF -DCMAKE_BUILD_TYPE=Release > "$build/cmake.log" 2>&1 \
-      || { cat "$build/cmake.log"; exit 1; }
-    cmake --build "$build" -j2 > "$build/build.log" 2>&1 || { tail -50 "$build/build.log"; exit 1; }
-    cmake --install "$build" > "$build/install.log" 2>&1 || { tail -20 "$build/install.log"; exit 1; }
-  )
-  mark rosbag2_interfaces "$h"
-fi
-# --- end rosbag2_interfaces
+  mark "$stamp" "$h"
+}
+build_interfaces mgs_interfaces interfaces
+# rosbag2_interfaces (replay's services): rosbag2's own .srv/.msg, vendored in
+# src/rosbag2_interfaces (VENDORED.md); the wheels do not ship it.
+build_interfaces rosbag2_interfaces rosbag2_interfaces
 
 h=$(hash_of src/*/setup.py src/*/package.xml)
 if ! fresh packages "$h"; then
