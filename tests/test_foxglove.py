@@ -221,7 +221,9 @@ def test_live_run_over_foxglove(domain_id):
     time follows /clock."""
     from mgs_twin.api import run_twin
 
-    scenario = load_scenario("default").with_overrides(duration_s=3.0)
+    # 10 s of wall time: the bridge advertises a topic once it has discovered it, which took
+    # longer than a 3 s run on a loaded CI machine (0 frames: the client subscribed after the end)
+    scenario = load_scenario("default").with_overrides(duration_s=10.0)
     out = {}
     with FoxgloveBridge(0, domain_id=domain_id, log=lambda s: None) as bridge:
         th = threading.Thread(target=lambda: out.update(rep=run_twin(
@@ -238,6 +240,7 @@ def test_live_run_over_foxglove(domain_id):
                     msg = json.loads(await asyncio.wait_for(ws.recv(), 60))
                     if msg["op"] == "advertise":
                         channels.update({c["topic"]: c for c in msg["channels"]})
+                await asyncio.sleep(1.0)        # mid-run: the run is paced to the wall clock
                 await ws.send(json.dumps({"op": "subscribe", "subscriptions": [
                     {"id": 7, "channelId": channels[STATE]["id"]}]}))
                 frames = []
