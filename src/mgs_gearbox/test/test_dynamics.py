@@ -23,27 +23,7 @@ from mgs_gearbox.params import (DrivetrainParams,
 R = dataclasses.replace
 
 
-def constant_table(k_value=None):
-    """mesh_table_fn: the real shares with k held at its mean (or k_value) [N/m]."""
-    mt = mesh_table(GearPairParams())
-    k = np.full(mt.n_per_rev, float(np.mean(mt.k)) if k_value is None else k_value)
-    return lambda depth: (k, mt.share)
-
-
-def no_damping(p: DrivetrainParams, **kw) -> DrivetrainParams:
-    """Damping, friction and excitation off (conservative model)."""
-    return R(p,
-             motor=R(p.motor, B=0.0, c1=0.0, c2=0.0, c3=0.0),
-             input_coupling=R(p.input_coupling, c=0.0),
-             output_coupling=R(p.output_coupling, c=0.0),
-             input_shaft=R(p.input_shaft, c=0.0), output_shaft=R(p.output_shaft, c=0.0),
-             bearing1=R(p.bearing1, c=0.0), bearing2=R(p.bearing2, c=0.0),
-             bearing3=R(p.bearing3, c=0.0), bearing4=R(p.bearing4, c=0.0),
-             mesh=R(p.mesh, damping_ratio=0.0, friction_law="none", ste_amplitude=0.0),
-             **kw)
-
-
-def test_static_deflection_and_bearing_reactions():
+def test_static_deflection_and_bearing_reactions(constant_table):
     """Constant input torque, brake inertia clamped: F_n = T / r_bp, DTE = b + F_n / k,
     bearing reactions from the lever zeta (Eqs. 23-25).  Tolerance 1 %: the solve is
     converged to 1e-10 relative, so the only approximations are none (exact balance)."""
@@ -107,7 +87,7 @@ def test_static_deflection_and_bearing_reactions():
         assert abs(fx) < 1e-2 * abs(hand[j])
 
 
-def _linear_params():
+def _linear_params(no_damping):
     """Nonlinearities off: linear bearings, no backlash, no eccentricity, undamped, no gravity."""
     lin = dict(model="linear", k_linear=2e8)
     p = DrivetrainParams(
@@ -128,11 +108,11 @@ def _zero_crossing_frequency(t, y):
 
 
 @pytest.mark.parametrize("mode", [1, 4, 8, 12, 16, 21])
-def test_free_vibration_matches_linearised_modes(mode):
+def test_free_vibration_matches_linearised_modes(mode, no_damping, constant_table):
     """Start in eigenvector ``mode`` of (K, M): the simulated modal coordinate oscillates
     at that eigenfrequency within 1 % (RK4 at h = 10 us has a phase error (w h)^4/120
     < 3e-4 even for the 6.4 kHz mode) and stays in that mode (other modes < 1e-3)."""
-    p = _linear_params()
+    p = _linear_params(no_damping)
     dt = Drivetrain(p, mesh_table_fn=constant_table())
     lin = dt.linear_model
     w2, V = np.linalg.eigh(np.diag(1 / np.sqrt(np.diag(lin.M))) @ lin.K
@@ -159,7 +139,7 @@ def test_free_vibration_matches_linearised_modes(mode):
     assert others < 1e-3 * abs(q0[mode])
 
 
-def test_energy_conserved_without_damping():
+def test_energy_conserved_without_damping(no_damping, constant_table):
     """Damping, friction, STE and cage rotation off, constant mesh stiffness; spinning
     at 100 rad/s with eccentric hubs, Harsha bearings with clearance, backlash and
     gravity, released 5 um off equilibrium: total mechanical energy conserved within

@@ -128,7 +128,7 @@ def _clamped_static_equilibrium(dt, T, theta0):
 
 
 @pytest.mark.parametrize("theta0", [0.0, 0.25])
-def test_loaded_modes_match_the_time_domain_response(theta0):
+def test_loaded_modes_match_the_time_domain_response(theta0, no_damping):
     """Modes at the loaded static equilibrium against the kernel's free vibration.
 
     Damping, friction and mesh excitation off (constant mesh stiffness), gravity
@@ -144,7 +144,7 @@ def test_loaded_modes_match_the_time_domain_response(theta0):
     linearisation at cage angle 0 (the one shipped before issue 15) misses them
     by 12-18 %; the test asserts > 10 % for at least one.
     """
-    p = no_damping_modal()
+    p = no_damping(DrivetrainParams(), eccentricity=False)   # gravity, Harsha bearings on
     dt = Drivetrain(p)
     T = 5.0 * dt.r_bp / dt.r_bg
     x_eq = _clamped_static_equilibrium(dt, T, theta0)
@@ -195,20 +195,6 @@ def test_loaded_modes_match_the_time_domain_response(theta0):
         assert f_sim == pytest.approx(f_lin, rel=1e-3), f"mode {mode}"
         worst_old = max(worst_old, np.min(np.abs(f_old / f_lin - 1)))
     assert worst_old > 0.10
-
-
-def no_damping_modal() -> DrivetrainParams:
-    """Damping, friction, STE, eccentricities off; gravity and Harsha bearings on."""
-    p = DrivetrainParams()
-    return R(p,
-             motor=R(p.motor, B=0.0, c1=0.0, c2=0.0, c3=0.0, eccentricity=0.0),
-             pinion=R(p.pinion, eccentricity=0.0), gear=R(p.gear, eccentricity=0.0),
-             input_coupling=R(p.input_coupling, c=0.0),
-             output_coupling=R(p.output_coupling, c=0.0),
-             input_shaft=R(p.input_shaft, c=0.0), output_shaft=R(p.output_shaft, c=0.0),
-             bearing1=R(p.bearing1, c=0.0), bearing2=R(p.bearing2, c=0.0),
-             bearing3=R(p.bearing3, c=0.0), bearing4=R(p.bearing4, c=0.0),
-             mesh=R(p.mesh, damping_ratio=0.0, friction_law="none", ste_amplitude=0.0))
 
 
 def _zero_crossing_frequency(t, y):

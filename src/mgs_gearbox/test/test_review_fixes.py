@@ -35,25 +35,6 @@ def drive(torque: float) -> DriveFrame:
                       ump_x=0.0, ump_y=0.0, ump_stiffness=0.0)
 
 
-def constant_table():
-    """mesh_table_fn: the real shares with k held at its mean [N/m] (as test_dynamics)."""
-    mt = mesh_table(GearPairParams())
-    k = np.full(mt.n_per_rev, float(np.mean(mt.k)))
-    return lambda depth: (k, mt.share)
-
-
-def no_damping(p: DrivetrainParams) -> DrivetrainParams:
-    """Damping, friction and excitation off (conservative model, as test_dynamics)."""
-    return R(p,
-             motor=R(p.motor, B=0.0, c1=0.0, c2=0.0, c3=0.0),
-             input_coupling=R(p.input_coupling, c=0.0),
-             output_coupling=R(p.output_coupling, c=0.0),
-             input_shaft=R(p.input_shaft, c=0.0), output_shaft=R(p.output_shaft, c=0.0),
-             bearing1=R(p.bearing1, c=0.0), bearing2=R(p.bearing2, c=0.0),
-             bearing3=R(p.bearing3, c=0.0), bearing4=R(p.bearing4, c=0.0),
-             mesh=R(p.mesh, damping_ratio=0.0, friction_law="none", ste_amplitude=0.0))
-
-
 # ---------------------------------------------------------------- finding 1
 def test_contact_positions_analytic_and_friction_reverses_only_at_the_pitch_point():
     """Fine sweep (16 points per grid cell) over one mesh cycle and across both of its
@@ -179,7 +160,7 @@ def test_gear_unbalance_orbits_clockwise_pinion_counter_clockwise():
         assert dom > 0 and other < 0.2 * dom, (ix, ccw, cw)
 
 
-def test_energy_conserved_with_the_gear_unbalance_clockwise():
+def test_energy_conserved_with_the_gear_unbalance_clockwise(no_damping, constant_table):
     """Conservative model (damping, friction, STE, cage off), large eccentricities
     (50 um, both hubs) so the unbalance terms dominate: energy conserved within 1e-4 of
     the vibration energy over 50 ms at h = 2.5 us (rhs and mechanical_energy agree on
@@ -249,7 +230,7 @@ def test_separating_impulse_gives_no_tensile_mesh_force(flank):
 
 
 # ---------------------------------------------------------------- finding 4
-def test_motor_speed_is_the_step_mean_attenuating_mesh_ripple_by_sinc():
+def test_motor_speed_is_the_step_mean_attenuating_mesh_ripple_by_sinc(constant_table):
     """Constant mesh stiffness and a pure mesh-order STE e_r sin(z1 theta_p), e_r = 1 um
     (a pure f_m excitation; friction off), loaded (50 N m brake, balancing drive torque)
     at 100 rad/s (f_m = 875 Hz, above the 500 Hz Nyquist rate of 1 ms), settled 0.5 s:
