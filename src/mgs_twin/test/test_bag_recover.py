@@ -10,10 +10,7 @@ from __future__ import annotations
 import os
 import random
 import shutil
-import signal
 import struct
-import subprocess
-import sys
 import textwrap
 import time
 
@@ -52,34 +49,11 @@ CHILD = textwrap.dedent("""
 FLOAT64_CDR_HEADER = b"\x00\x01\x00\x00"  # CDR little-endian encapsulation, options 0
 
 
-def _run_and_kill(bag_dir, compression: str, split_size: int, min_flushed: int) -> int:
-    """Start the child, SIGKILL it once it reports >= min_flushed; return the last report."""
-    env = dict(os.environ)
-    proc = subprocess.Popen([sys.executable, "-c", CHILD, str(bag_dir), compression,
-                             str(split_size)], stdout=subprocess.PIPE, text=True, env=env)
-    last = 0
-    deadline = time.monotonic() + 30.0
-    try:
-        for line in proc.stdout:
-            last = int(line)
-            if last >= min_flushed or time.monotonic() > deadline:
-                break
-        proc.send_signal(signal.SIGKILL)
-        proc.wait(timeout=10)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
-        proc.stdout.close()
-    assert proc.returncode == -signal.SIGKILL
-    # Any line already in the pipe is a flush that happened before the kill.
-    return last
-
-
 @pytest.mark.parametrize("compression,split_size", [("none", 0), ("zstd", 64 * 1024)])
-def test_sigkill_then_recover(tmp_path, compression, split_size):
+def test_sigkill_then_recover(tmp_path, compression, split_size, kill_after_flush):
     bag_dir = tmp_path / "killed"
-    flushed = _run_and_kill(bag_dir, compression, split_size, min_flushed=6000)
+    # the child is killed once it reports >= 6000 flushed messages (or after 30 s)
+    flushed = kill_after_flush(CHILD, [bag_dir, compression, split_size], 6000, 30.0)
     assert flushed >= 6000
     assert not (bag_dir / "metadata.yaml").exists()
     files = sorted(bag_dir.glob("*.mcap"))

@@ -4,13 +4,8 @@ compression leaves closed ``.mcap.zstd`` files and an open ``.mcap`` that
 :func:`recover` turns into one plain bag with every flushed message."""
 from __future__ import annotations
 
-import os
-import signal
 import struct
-import subprocess
-import sys
 import textwrap
-import time
 
 import pytest
 
@@ -64,24 +59,9 @@ def test_writer_options_refused_by_name(tmp_path):
         BagWriter(tmp_path / "c", compression_mode="file", compression_format="lz4")
 
 
-def test_killed_file_compressed_writer_is_recovered(tmp_path):
+def test_killed_file_compressed_writer_is_recovered(tmp_path, kill_after_flush):
     bag = tmp_path / "killed"
-    proc = subprocess.Popen([sys.executable, "-c", CHILD, str(bag)], stdout=subprocess.PIPE, text=True,
-                            env=dict(os.environ))
-    last, deadline = 0, time.monotonic() + 60
-    try:
-        for line in proc.stdout:
-            last = int(line)
-            if last >= 6000 or time.monotonic() > deadline:
-                break
-        proc.send_signal(signal.SIGKILL)
-        proc.wait(timeout=10)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
-        proc.stdout.close()
-    assert proc.returncode == -signal.SIGKILL
+    last = kill_after_flush(CHILD, [bag], 6000, 60.0)     # SIGKILL at >= 6000 flushed (or after 60 s)
     packed = sorted(p.name for p in bag.glob("*.mcap.zstd"))
     assert len(packed) >= 2 and not (bag / "metadata.yaml").exists()
     rep = recover(bag)
