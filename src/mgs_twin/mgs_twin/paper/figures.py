@@ -29,6 +29,14 @@ def _tail(t, x, f_r, revs):
     return t[sel] - t[sel][0], x[sel]
 
 
+def _save(fig, path: Path) -> Path:
+    """Lay out, write (110 dpi PNG) and close ``fig``; ``path``."""
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    _plt().close(fig)
+    return path
+
+
 def fig8(k: Mapping[float, np.ndarray], z: int, out: Path) -> Path:
     """Fig. 8/9: TVMS over one pinion revolution and around the cracked tooth's mesh."""
     plt = _plt()
@@ -41,11 +49,7 @@ def fig8(k: Mapping[float, np.ndarray], z: int, out: Path) -> Path:
     ax[1].set(xlim=(-0.5, 2.5 * 360.0 / z), xlabel="pinion angle [deg]",
               title="cracked tooth's mesh (Fig. 8)")
     ax[1].legend(fontsize=8)
-    fig.tight_layout()
-    p = out / "fig08_tvms.png"
-    fig.savefig(p, dpi=110)
-    plt.close(fig)
-    return p
+    return _save(fig, out / "fig08_tvms.png")
 
 
 def _series_and_spectrum(cases: Mapping[float, CaseSignals], get, fs_of, t_of, scale, unit, title, marks,
@@ -67,10 +71,7 @@ def _series_and_spectrum(cases: Mapping[float, CaseSignals], get, fs_of, t_of, s
     ax[0].set(xlabel="time over the last revolutions [ms]", ylabel=unit, title=title + " (time series)")
     ax[1].set(xlabel="frequency [Hz]", ylabel=f"amplitude [{unit}]", title=title + " (spectrum)")
     ax[0].legend(fontsize=8, loc="upper right")
-    fig.tight_layout()
-    fig.savefig(out_path, dpi=110)
-    plt.close(fig)
-    return out_path
+    return _save(fig, out_path)
 
 
 def _mesh_marks(c: CaseSignals):
@@ -117,8 +118,4 @@ def pi_smc_figure(cases: Mapping[str, Mapping[float, CaseSignals]], out: Path) -
     ax[0].set(xlabel="time over the last 4 revolutions [ms]", ylabel="rpm", title="motor speed, PI against SMC")
     ax[1].set(xlabel="frequency [Hz]", ylabel="amplitude [rpm]", title="motor speed spectrum")
     ax[0].legend(fontsize=8)
-    fig.tight_layout()
-    p = out / "pi_vs_smc_speed.png"
-    fig.savefig(p, dpi=110)
-    plt.close(fig)
-    return p
+    return _save(fig, out / "pi_vs_smc_speed.png")
