@@ -241,11 +241,16 @@ def _levels(where: str, name: str, spec: Any, kind: str) -> Any:
     raise StudyError(f"{where}: give a list of values or a range {{min: A, max: B}}, got {short_repr(spec)}")
 
 
+def _known_keys(where: str, raw: Mapping[str, Any], keys) -> None:
+    """Refuse the first key of ``raw`` that is not one of ``keys``, naming it and them."""
+    for key in raw:
+        if key not in keys:
+            raise StudyError(f"{where}: unknown key {short_repr(key)}; keys: {sorted(keys)}")
+
+
 def _expand(where: str, design: Mapping[str, Any]) -> Tuple[Dict[str, Tuple[float, float]], List[Dict[str, Any]]]:
     """The ranges (factor -> (min, max)) and the runs (factor -> value, in factor order) of one design."""
-    for key in design:
-        if key not in _DESIGN:
-            raise StudyError(f"{where}: unknown key {short_repr(key)}; keys: {sorted(_DESIGN)}")
+    _known_keys(where, design, _DESIGN)
     kind = design.get("kind", "grid")
     if kind not in KINDS:
         raise StudyError(f"{where}: kind must be one of {list(KINDS)}, got {short_repr(kind)}")
@@ -321,9 +326,7 @@ def parse_study(text: str, source: str = "<string>") -> Study:
     if not isinstance(raw, dict):
         raise StudyError(f"{source}: a study is a mapping with at least 'duration_s' and 'designs' "
                          f"(ros2_ws/studies/baseline.yaml is an example)")
-    for key in raw:
-        if key not in _TOP:
-            raise StudyError(f"{source}: unknown key {short_repr(key)}; keys: {sorted(_TOP)}")
+    _known_keys(source, raw, _TOP)
     if "duration_s" not in raw:
         raise StudyError(f"{source}: 'duration_s' (simulated seconds per run) is missing")
     duration = _number(f"{source}: duration_s", raw["duration_s"])
