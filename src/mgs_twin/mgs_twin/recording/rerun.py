@@ -2,8 +2,10 @@
 
 A twin bag stores, as the MCAP metadata record ``mgs_twin``, the scenario
 text (``scenario``), where it came from (``scenario_source``), the physics
-(``physics``) and the software version (``software_version``).  The re-run
-uses the batch runner (:func:`mgs_twin.lockstep.schedule.run_batch`: no ROS, the same
+(``physics``), the model parameters the run was given (``parameter_overrides``:
+participant -> overrides, from ``--params`` or ``--ros-args -p``) and the
+software version (``software_version``).  The re-run applies the stored
+overrides (and says so) and uses the batch runner (:func:`mgs_twin.lockstep.schedule.run_batch`: no ROS, the same
 models, cores and Jacobi schedule as the ROS run, DESIGN.md "Time and the
 lock-step protocol"), encodes every per-step output with the same codec the
 participants publish with (``conversions.PORTS[port].encode``) and compares
@@ -80,6 +82,8 @@ class RerunReport:
     topics: Dict[str, TopicDiff]
     steps: int
     wall_s: float = 0.0
+    #: the stored parameter overrides the re-run applied (participant -> overrides)
+    parameters: Dict[str, Dict[str, Any]] = field(default_factory=dict)
 
     @property
     def identical(self) -> bool:
@@ -178,6 +182,37 @@ def _bag_topic_of(bag_topics: Dict[str, Any], port: str) -> Optional[str]:
     return None
 
 
+def stored_overrides(meta: Dict[str, str], bag_dir: Path) -> Dict[str, Dict[str, Any]]:
+    """The model parameter overrides a twin bag was recorded with (``parameter_overrides``
+    of its ``mgs_twin`` metadata: YAML, participant -> {name: value}); {} when none.
+
+    Raises ValueError naming the bag and the field when the stored text is not such a
+    mapping (the values themselves are checked by the models, as for ``mgs run``)."""
+    import yaml
+
+    text = meta.get("parameter_overrides", "") or ""
+    try:
+        raw = yaml.safe_load(text) if text.strip() else {}
+    except yaml.YAMLError as exc:
+        raise ValueError(f"{bag_dir}: the stored parameter_overrides do not parse: {exc}") from None
+    raw = raw or {}
+    if not isinstance(raw, dict) or not all(isinstance(v, dict) for v in raw.values()):
+        raise ValueError(f"{bag_dir}: the stored parameter_overrides are not a mapping of participant to "
+                         f"parameters: {text[:200]!r}")
+    return {str(k): dict(v) for k, v in raw.items() if v}
+
+
+def _flat_overrides(parameters: Dict[str, Dict[str, Any]]) -> str:
+    """``participant.name=value, ...`` (nested fields dotted), for the output."""
+    def walk(prefix: str, d: Dict[str, Any]):
+        for k, v in d.items():
+            if isinstance(v, dict):
+                yield from walk(f"{prefix}{k}.", v)
+            else:
+                yield f"{prefix}{k}={v!r}"
+    return ", ".join(walk("", parameters))
+
+
 def rerun_bag(bag_dir, *, log=print) -> RerunReport:
     """Re-run the scenario stored in ``bag_dir`` in the batch runner and compare.
 
@@ -211,6 +246,7 @@ def rerun_bag(bag_dir, *, log=print) -> RerunReport:
                          f"the batch runner has only the twin's own models and cannot reproduce this run: "
                          f"re-run the test that recorded it")
     physics = meta.get("physics", "full")
+    parameters = stored_overrides(meta, bag_dir)
     topics = {p: _bag_topic_of(bi.topics, p) for p in STEP_PORTS}
     topics = {p: t for p, t in topics.items() if t is not None}
     if not topics:
@@ -222,7 +258,8 @@ def rerun_bag(bag_dir, *, log=print) -> RerunReport:
     for msg in read_messages(bag_dir, topics=list(by_topic)):
         recorded[by_topic[msg.topic]].append((msg.log_time_ns, bytes(msg.data)))
     log(f"re-running {scenario.name!r} ({scenario.n_steps} steps of {scenario.step_ns / 1000:g} us, "
-        f"physics {physics}) in the batch runner")
+        f"physics {physics}) in the batch runner"
+        + (f", with the stored parameter overrides {_flat_overrides(parameters)}" if parameters else ""))
     t0 = time.monotonic()
     rerun: Dict[str, List[Tuple[int, bytes]]] = {p: [] for p in topics}
 
@@ -230,7 +267,7 @@ def rerun_bag(bag_dir, *, log=print) -> RerunReport:
         if port in rerun:
             rerun[port].append((stamp, PORTS[port].encode(value, stamp)))
 
-    models = build_models(("controller", "motor", "gearbox"), scenario, physics)
+    models = build_models(("controller", "motor", "gearbox"), scenario, physics, parameters)
     res = run_batch(models, scenario, sink=sink, keep=())
     wall = time.monotonic() - t0
     out: Dict[str, TopicDiff] = {}
@@ -267,14 +304,17 @@ def rerun_bag(bag_dir, *, log=print) -> RerunReport:
         out[topic] = td
     return RerunReport(bag=bag_dir, scenario_name=scenario.name,
                        stored_version=meta.get("software_version", "unknown"),
-                       current_version=software_version(), topics=out, steps=res.steps, wall_s=wall)
+                       current_version=software_version(), topics=out, steps=res.steps, wall_s=wall,
+                       parameters=parameters)
 
 
 def format_rerun(rep: RerunReport) -> str:
     """Lines for a person."""
     lines = [f"software: recorded with {rep.stored_version}, re-run with {rep.current_version}"
              f"{' (same)' if rep.same_software else ' (DIFFERENT)'}",
-             f"re-ran {rep.steps} steps in {rep.wall_s:.2f} s wall (batch runner)"]
+             f"re-ran {rep.steps} steps in {rep.wall_s:.2f} s wall (batch runner)",
+             "parameters: the stored overrides applied: " + _flat_overrides(rep.parameters)
+             if rep.parameters else "parameters: the models' defaults (no overrides stored)"]
     for td in rep.topics.values():
         head = f"  {td.topic}: "
         tail = ""
@@ -309,4 +349,4 @@ def format_rerun(rep: RerunReport) -> str:
 
 
 __all__ = ["FieldDiff", "RerunReport", "STEP_PORTS", "TopicDiff", "format_rerun", "rerun_bag",
-           "NotABagError"]
+           "stored_overrides", "NotABagError"]
