@@ -126,7 +126,7 @@ def test_a_reader_that_never_confirms_is_named(bag, domain_id, capsys):
     th.start()
     try:
         rc = cli.main(["replay", str(bag), "--rate", "4", "--wait-for-subscribers", "10",
-                       "--wait-for-all-acked", "0.5", "--domain", str(domain_id)])
+                       "--wait-for-all-acked", "500", "--domain", str(domain_id)])
     finally:
         th.join(timeout=10)
         proc.send_signal(signal.SIGCONT)
@@ -135,3 +135,23 @@ def test_a_reader_that_never_confirms_is_named(bag, domain_id, capsys):
     out = capsys.readouterr().out
     assert rc == 1
     assert "NOT CONFIRMED /x: not acknowledged by all 1 subscriber(s) within 0.5 s" in out
+
+
+def test_wait_for_all_acked_counts_milliseconds_as_rosbag2(capsys):
+    """rosbag2 0.26.5 (``ros2 bag play --wait-for-all-acked TIMEOUT``) takes a non-negative
+    integer of milliseconds: the same here, the help names the unit and the default, and a
+    fraction or a negative value is refused naming the option (exit 2, no traceback)."""
+    from mgs_twin.cli import ACKED_TIMEOUT_MS, _parser
+
+    a = _parser().parse_args(["replay", "b", "--wait-for-all-acked", "250"])
+    assert a.wait_for_all_acked == 250
+    assert _parser().parse_args(["replay", "b"]).wait_for_all_acked == ACKED_TIMEOUT_MS == 10_000
+    with pytest.raises(SystemExit):
+        _parser().parse_args(["replay", "--help"])
+    out = " ".join(capsys.readouterr().out.split())
+    assert "--wait-for-all-acked MS" in out
+    assert "MS milliseconds" in out and "(default 10000 ms; 0: do not wait" in out
+    for bad in ("0.5", "-1", "ten"):
+        assert cli.main(["replay", "nothing", "--wait-for-all-acked", bad]) == 2
+        err = capsys.readouterr().err
+        assert "--wait-for-all-acked" in err and "Traceback" not in err, (bad, err)

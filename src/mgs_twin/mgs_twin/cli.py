@@ -14,7 +14,7 @@
     mgs replay BAG [--rate X] [--clock [HZ]] [--clock-topics-all] [--topics T ...]
                [--remap OLD:=NEW ...] [--loop] [--start-offset S] [--playback-duration S]
                [--playback-until-sec S] [--start-paused] [--wait-for-subscribers S]
-               [--wait-for-all-acked S] [--domain N] [-e RE] [-x RE] [--exclude-topics T ...]
+               [--wait-for-all-acked MS] [--domain N] [-e RE] [-x RE] [--exclude-topics T ...]
                [-d/--delay S] [-p] [--qos-profile-overrides-path FILE] [--foxglove [PORT]]
                (services: rosbag2_interfaces, as ros2 bag play's; a .db3 bag too)
     mgs rerun BAG
@@ -59,6 +59,23 @@ def _domain(text: str) -> int:
         return domain_id(text)
     except ValueError as exc:
         raise argparse.ArgumentTypeError(str(exc).replace("--domain must be", "must be")) from None
+
+
+#: ``mgs replay --wait-for-all-acked``: its default [ms] (rosbag2 0.26.5 counts this option in
+#: milliseconds, ``check_not_negative_int``; it does not wait by default, the twin waits 10 s).
+ACKED_TIMEOUT_MS = 10_000
+
+
+def _acked_timeout_ms(text: str) -> int:
+    """argparse type of ``--wait-for-all-acked``: a non-negative integer [ms], as rosbag2's."""
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"must be a whole number of milliseconds (as ros2 bag play's), got {text!r}") from None
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"must be >= 0 ms, got {v}")
+    return v
 
 
 #: The exit codes, as ``mgs --help`` lists them (README.md, "Exit codes and faults").
@@ -211,9 +228,11 @@ def _parser() -> argparse.ArgumentParser:
                     "~/burst, ... of /mgs_player)")
     rp.add_argument("--wait-for-subscribers", type=float, default=0.0, metavar="S",
                     help="wait up to S s for a subscriber on every played topic")
-    rp.add_argument("--wait-for-all-acked", type=float, default=10.0, metavar="S",
-                    help="at the end, wait up to S s until every reliable subscriber has "
-                    "acknowledged every message (default 10; 0: do not wait)")
+    rp.add_argument("--wait-for-all-acked", type=_acked_timeout_ms, default=ACKED_TIMEOUT_MS,
+                    metavar="MS",
+                    help="at the end, wait up to MS milliseconds (an integer, as ros2 bag play's) "
+                    f"until every reliable subscriber has acknowledged every message (default "
+                    f"{ACKED_TIMEOUT_MS} ms; 0: do not wait, where ros2 bag play waits without a limit)")
     rp.add_argument("--domain", type=_domain, metavar="N", help="ROS domain id 0-232 (default: ROS_DOMAIN_ID)")
     add_foxglove_option(rp)
 
@@ -486,7 +505,7 @@ def _dispatch(a) -> int:
                                start_offset_s=a.start_offset, playback_duration_s=a.playback_duration,
                                playback_until_s=a.playback_until, start_paused=a.start_paused,
                                wait_for_subscribers_s=a.wait_for_subscribers,
-                               wait_for_all_acked_s=a.wait_for_all_acked)
+                               wait_for_all_acked_s=a.wait_for_all_acked / 1000.0)
             from mgs_twin.viewer.cli import foxglove_bridge
             try:
                 viewer = foxglove_bridge(a.foxglove, a.domain)

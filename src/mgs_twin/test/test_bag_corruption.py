@@ -331,7 +331,7 @@ def test_replay_of_damaged_and_recovered_bags(intact, tally, tmp_path):
             tally.tried += 1
             bag = _copy(src, tmp_path / kind)
             damage(bag)
-            args = ["replay", str(bag), "--rate", "50", "--wait-for-all-acked", "1",
+            args = ["replay", str(bag), "--rate", "50", "--wait-for-all-acked", "1000",
                     "--domain", str(d)]
             rc, out, err = _cli(args)
             assert rc in (0, 2) and "Traceback" not in err, (kind, rc, out, err)

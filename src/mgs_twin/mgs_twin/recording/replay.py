@@ -28,10 +28,10 @@ twin brings its own, matching the ``ros2 bag play`` options that matter here:
                             for the twin's bags: the simulated time); with
                             ``--playback-duration``, the earlier end holds
 ``-p/--start-paused``       start paused (resume or step with the services)
-``--wait-for-all-acked S``  at the end, wait up to S s (wall, default 10; 0:
-                            do not wait) until every reliable subscriber has
+``--wait-for-all-acked MS`` at the end, wait up to MS ms (wall, default 10000;
+                            0: do not wait) until every reliable subscriber has
                             acknowledged every message, before the publishers
-                            go (``ros2 bag play --wait-for-all-acked``, in s)
+                            go (``ros2 bag play --wait-for-all-acked``, in ms)
 ==========================  ===============================================
 
 Nothing lost at the end: the publishers are destroyed only once every
