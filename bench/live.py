@@ -37,7 +37,7 @@ from mgs_twin.lockstep.domain import private_domain  # noqa: E402
 from mgs_twin.rig.from_bag import EmulatorProcess  # noqa: E402
 from mgs_twin.scenario import load_scenario  # noqa: E402
 
-SUBSYSTEMS = ("gear mesh", "shafts", "motor current")
+SUBSYSTEMS = ("gear mesh", "shafts", "motor current")   # as mgs_twin.live.bridge.SUBSYSTEMS
 TOPICS = ["/mgs/gearbox/state", "/mgs/gearbox/vibration", "/mgs/motor/state"]
 LEVEL = {0: "OK", 1: "WARN", 2: "ERROR", 3: "STALE"}
 
@@ -64,7 +64,7 @@ def record_bag(out: Path, crack: float, seconds: float) -> Path:
 
 
 def run_kind(kind: str, bag: Path, duration_s: float, rig_thread: bool = True) -> bool:
-    from mgs_twin.live.bridge import ERROR, STALE, WARN, run_live
+    from mgs_twin.live.bridge import ERROR, RIG_DIAGNOSIS, STALE, WARN, run_live
     from mgs_twin.rig.config import load_rig_config
     load0 = os.getloadavg()[0]
     with private_domain() as domain:
@@ -92,8 +92,8 @@ def run_kind(kind: str, bag: Path, duration_s: float, rig_thread: bool = True) -
     print(f"  rig windows evaluated: {len(rep.rig_windows)}")
     firsts = {}
     for sub in SUBSYSTEMS:
-        firsts[sub] = rep.first(f"mgs/rig/{sub}", (WARN, ERROR))
-        print(f"  mgs/rig/{sub:13s} first WARN/ERROR: "
+        firsts[sub] = rep.first(f"rig_bridge: {sub}", (WARN, ERROR))
+        print(f"  rig_bridge: {sub:13s} first WARN/ERROR: "
               + ("never" if firsts[sub] is None else f"{firsts[sub]:.2f} s"))
     n_buckets = 10
     edges = [rep.startup_s + (rep.wall_s - rep.startup_s) * k / n_buckets for k in range(n_buckets + 1)]
@@ -101,14 +101,15 @@ def run_kind(kind: str, bag: Path, duration_s: float, rig_thread: bool = True) -
     for a, b in zip(edges[:-1], edges[1:]):
         worst = {}
         for t, name, lv, _m in rep.diagnostics:
-            if a <= t < b and name.startswith("mgs/rig/") and name[8:] in SUBSYSTEMS and lv != STALE:
-                worst[name[8:]] = max(worst.get(name[8:], 0), lv)
+            if a <= t < b and name in RIG_DIAGNOSIS and lv != STALE:
+                sub = SUBSYSTEMS[RIG_DIAGNOSIS.index(name)]
+                worst[sub] = max(worst.get(sub, 0), lv)
         nw = sum(1 for t, _r in rep.rig_windows if a <= t < b)
         lags = ", ".join(f"{s}: {LEVEL[worst.get(s, STALE)] if s in worst else '-'}" for s in SUBSYSTEMS)
         print(f"    {a:7.1f}-{b:7.1f}  {lags}  ({nw} windows)")
     if kind == "healthy":
         alarms = [(t, n) for t, n, lv, _m in rep.diagnostics
-                  if n.startswith("mgs/rig/") and n[8:] in SUBSYSTEMS and lv in (WARN, ERROR)]
+                  if n in RIG_DIAGNOSIS and lv in (WARN, ERROR)]
         ok = rep.ok and rep.realtime_kept and rep.lag_p99_s < 0.25 and not alarms
         print(f"  must (real time kept, lag p99 < 0.25 s, no confirmed alarm): {'met' if ok else 'NOT met'}"
               + (f"; alarms: {alarms[:3]}" if alarms else ""))

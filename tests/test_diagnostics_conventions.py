@@ -117,3 +117,39 @@ def test_diagnostics_on_the_wire(domain_id, tmp_path, monkeypatch):
     assert first["monitor: gear mesh"].message.startswith("not evaluated: ")
     last = {s.name: s for s in got[-1].status}
     assert last["monitor: gear mesh"].level == DiagnosticStatus.ERROR     # the crack, named
+
+
+@pytest.mark.ros
+def test_live_bridge_statuses_follow_the_same_convention(domain_id):
+    """``mgs live``'s own statuses (the rig bridge's) are named as the monitor's: ``node: task``
+    with the bridge's node name, each with a hardware_id (the rig's), never the old
+    ``mgs/realtime``, ``mgs/rig/...``: the rig's diagnosis per subsystem, one per rig signal,
+    the rig's clock and the real-time status."""
+    import rclpy
+
+    from mgs_twin.live.bridge import BRIDGE_NODE, RigBridgeNode, rig_monitor
+    from mgs_twin.rig.config import load_rig_config
+
+    config = load_rig_config()
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=domain_id)
+    try:
+        bridge = RigBridgeNode(config, rig_monitor(config), context=ctx)
+        published = []
+        publish = bridge._publish
+        bridge._publish = lambda statuses: (published.extend(statuses), publish(statuses))
+        now = bridge.mono0 + 1.0
+        bridge._publish([bridge._realtime_status(now), bridge._clock_status()]
+                        + [bridge._signal_status(now, s) for s in config.signals])
+        bridge._publish_rig_diagnosis(_window(0.0, 0.4, {"gear mesh": "WARN", "shafts": "OK",
+                                                          "motor current": "OK"}))
+        assert bridge.get_name() == BRIDGE_NODE == "rig_bridge"
+        names = [s.name for s in published]
+        assert names == (["rig_bridge: realtime", "rig_bridge: rig clock"]
+                         + [f"rig_bridge: signal {s}" for s in config.signals]
+                         + ["rig_bridge: gear mesh", "rig_bridge: motor current", "rig_bridge: shafts"])
+        assert [e[1] for e in bridge.diag_log] == names          # what LiveReport.diagnostics holds
+        assert all(s.hardware_id == f"rig:{config.name}" for s in published)
+        bridge.destroy_node()
+    finally:
+        rclpy.shutdown(context=ctx)

@@ -125,11 +125,25 @@ def test_hidden_crack_raises_gear_mesh_alarm_within_5_s(domain_id, tmp_path, liv
     finally:
         _stop(emu)
     assert rep.ok, rep.message
-    first = rep.first("mgs/rig/gear mesh", (WARN, ERROR))
+    first = rep.first("rig_bridge: gear mesh", (WARN, ERROR))
     assert first is not None and first <= 5.0, rep.summary()
     # the twin is the healthy prediction: by the same run rule its gear mesh stays OK
     assert set(confirmed_levels(rep.twin_windows, "gear mesh")) <= {"OK"}
     assert rep.residuals and "vib.ser_mesh1" in rep.residuals[-1]
+    # /diagnostics in one convention (tests/test_diagnostics_conventions.py): ``node: task``
+    # with a hardware_id, the bridge's statuses and the twin monitor's alike, in the bag too
+    tasks = ["gear mesh", "shafts", "motor current", "residual", "rig clock", "realtime",
+             *(f"signal {s}" for s in load_rig_config().signals)]
+    names = {n for _, n, _, _ in rep.diagnostics}
+    assert "rig_bridge: residual" in names and names <= {f"rig_bridge: {t}" for t in tasks}, names
+    from mgs_twin.bag import deserialize
+    seen = {}
+    for m in read_messages(tmp_path / "bag", topics=["/diagnostics"]):
+        for st in deserialize(m.type, m.data).status:
+            seen[st.name] = st.hardware_id
+    assert {n for n in seen if n.startswith("monitor: ")} == {f"monitor: {s}" for s in tasks[:3]}, seen
+    assert {n for n in seen if not n.startswith("monitor: ")} == names, seen
+    assert all(seen[n] == ("mgs_twin" if n.startswith("monitor: ") else "rig:emulator") for n in seen), seen
     bi = info(tmp_path / "bag")
     for topic in ("/rig/encoder", "/rig/accel", "/rig/currents", "/rig/brake", "/mgs/gearbox/vibration",
                   "/diagnostics"):
@@ -160,10 +174,10 @@ def test_healthy_rig_raises_no_alarm_and_keeps_real_time(domain_id, duration_s, 
     n_windows = len(rep.rig_windows)
     assert n_windows >= 0.8 * duration_s / 0.24        # 4 revolutions at 1000 rpm = 0.24 s
     for sub in ("gear mesh", "shafts", "motor current"):
-        alarms = [x for x in _levels(rep, f"mgs/rig/{sub}") if x[1] in (WARN, ERROR)]
+        alarms = [x for x in _levels(rep, f"rig_bridge: {sub}") if x[1] in (WARN, ERROR)]
         assert not alarms, alarms[:3]
     # the real-time contract: reported every 0.5 s, the flag says what the statuses said
-    rt = _levels(rep, "mgs/realtime")
+    rt = _levels(rep, "rig_bridge: realtime")
     assert len(rt) >= 1.5 * duration_s
     assert rep.realtime_kept == (not any(lv == ERROR for _, lv, _m in rt)), rep.summary()
     assert np.isfinite(rep.lag_p99_s) and rep.lag_p50_s <= rep.lag_p99_s <= rep.lag_max_s
@@ -193,24 +207,24 @@ def test_drops_clock_offset_stop_and_garbage_are_reported_and_recovered(domain_i
     assert rep.ok, rep.message
     assert rep.sim_s > 4.5                                # the twin kept running through it all
     assert rep.clock_offset_s == pytest.approx(3.0, abs=0.05)
-    clock = _levels(rep, "mgs/rig/clock")
+    clock = _levels(rep, "rig_bridge: rig clock")
     assert clock and clock[-1][1] == WARN and "rig clock offset +" in clock[-1][2], clock[-3:]
-    vib = _levels(rep, "mgs/rig/vibration")
+    vib = _levels(rep, "rig_bridge: signal vibration")
     assert any(lv == WARN and "dropped frames" in m for _, lv, m in vib), vib[-5:]
     assert rep.counters["vibration"].dropped > 0
     for sig in ("shaft", "vibration", "currents", "brake_torque"):
-        st = _levels(rep, f"mgs/rig/{sig}")
+        st = _levels(rep, f"rig_bridge: signal {sig}")
         stale = [t for t, lv, m in st if lv == STALE and "no data" in m]
         assert stale, (sig, st[-5:])
         assert any(lv != STALE for t, lv, _ in st if t > stale[-1]), (sig, "no recovery", st[-5:])
         assert rep.counters[sig].stale_episodes == 1
     shaft = rep.counters["shaft"]
     assert shaft.rejected > 0
-    assert any(lv == WARN and "rejected" in m for _, lv, m in _levels(rep, "mgs/rig/shaft"))
+    assert any(lv == WARN and "rejected" in m for _, lv, m in _levels(rep, "rig_bridge: signal shaft"))
     lim = load_rig_config().limits.max_speed
     assert all(v <= lim for _, port, v in rep.follow_events if port == "speed_ref")
     # the rig monitor resumed after the pause: windows after the data came back
-    t_back = max(t for t, lv, m in _levels(rep, "mgs/rig/vibration") if lv == STALE)
+    t_back = max(t for t, lv, m in _levels(rep, "rig_bridge: signal vibration") if lv == STALE)
     assert any(t > t_back for t, r in rep.rig_windows if r.valid)
 
 

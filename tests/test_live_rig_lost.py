@@ -69,4 +69,4 @@ def test_a_shaft_unit_wrong_by_ten_is_reported_naming_the_unit_that_fits(domain_
     assert "measured shaft speed is 0.105x" in rep.unit_warning, rep.unit_warning
     assert "'rad/s'" in rep.unit_warning and "wrong_unit.yaml" in rep.unit_warning
     assert "WARN: measured shaft speed" in rep.summary()
-    assert any(n == "mgs/rig/shaft" and lv == WARN and "speed reference" in m for _, n, lv, m in rep.diagnostics)
+    assert any(n == "rig_bridge: signal shaft" and lv == WARN and "speed reference" in m for _, n, lv, m in rep.diagnostics)

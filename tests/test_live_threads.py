@@ -56,5 +56,5 @@ def test_a_slow_twin_never_delays_the_rigs_verdicts(domain_id, live_recordings):
     gaps = np.diff(ts)
     assert gaps.max() < 3.0, np.sort(gaps)[-5:]
     # and the hidden crack is confirmed within 5 s of the start, as with a twin that keeps up
-    first = rep.first("mgs/rig/gear mesh", (WARN, ERROR))
+    first = rep.first("rig_bridge: gear mesh", (WARN, ERROR))
     assert first is not None and first <= 5.0, rep.summary()

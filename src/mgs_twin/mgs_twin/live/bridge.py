@@ -7,7 +7,7 @@ diagnosis; the two meet only through queues, see "Threads" below):
 * the full twin (controller, motor, gearbox: the healthy prediction) paced
   to the wall clock (``CoordinatorNode`` pacing ``"realtime"``, rate 1);
 * the twin's monitor (:class:`~mgs_twin.diagnosis.monitor_node.MonitorNode`) on the
-  prediction, publishing ``mgs/<subsystem>`` on ``/diagnostics``;
+  prediction, publishing ``monitor: <subsystem>`` on ``/diagnostics``;
 * the recorder (:class:`LiveRecorderNode`, a RecorderNode that also writes
   the ``mgs_live`` metadata record at the end) for the twin's ports;
 * the rig bridge (:class:`RigBridgeNode`): subscribes to the rig's topics
@@ -15,14 +15,20 @@ diagnosis; the two meet only through queues, see "Threads" below):
   (counted, never followed), feeds a second ConditionMonitor with the rig's
   signals (the same indicators, the same healthy baseline table), records
   the rig's messages as they came off the wire into the same bag, makes the
-  twin follow the rig's operating point, and reports on ``/diagnostics``:
+  twin follow the rig's operating point, and reports on ``/diagnostics``, named as
+  diagnostic_updater names them and as the monitor does (``node: task``, the node
+  ``rig_bridge``; ``hardware_id`` ``rig:<config name>``; :func:`status_name`):
 
-  ``mgs/rig/<subsystem>``  the diagnosis of the rig's signals (gear mesh, shafts, motor current)
-  ``mgs/residual``         rig − twin for the key indicators of the latest windows
-  ``mgs/rig/<signal>``     per rig signal: OK, WARN (values rejected, dropped or late frames),
-                           STALE (no data for ``stale_after_s``: the rig stopped publishing)
-  ``mgs/rig/clock``        the estimated offset of the rig's clock (WARN above 50 ms: compensated)
-  ``mgs/realtime``         real-time factor and lag behind the rig (WARN / ERROR: cannot keep up)
+  ``rig_bridge: <subsystem>``     the diagnosis of the rig's signals (gear mesh, shafts,
+                                  motor current; the twin's is ``monitor: <subsystem>``)
+  ``rig_bridge: residual``        rig − twin for the key indicators of the latest windows
+  ``rig_bridge: signal <name>``   per rig signal: OK, WARN (values rejected, dropped or late
+                                  frames), STALE (no data for ``stale_after_s``: the rig
+                                  stopped publishing)
+  ``rig_bridge: rig clock``       the estimated offset of the rig's clock (WARN above 50 ms:
+                                  compensated)
+  ``rig_bridge: realtime``        real-time factor and lag behind the rig (WARN / ERROR:
+                                  cannot keep up)
 
 Start-up: the bridge comes up first; :func:`wait_for_rig` checks that every
 configured topic is published with its configured type, waits for a valid
@@ -126,7 +132,7 @@ A shaft unit wrong by a constant factor (rpm configured for a driver that
 publishes rad/s: 9.55x) passes every limit.  While the rig publishes a speed
 reference above 10 rad/s, the measured mean speed must stay within
 ``SPEED_RATIO_TOL`` (0.8-1.25x) of it; a ratio outside for
-``SPEED_MISMATCH_S`` (3 s) in a row is a WARN on ``mgs/rig/shaft``, logged
+``SPEED_MISMATCH_S`` (3 s) in a row is a WARN on ``rig_bridge: signal shaft``, logged
 once and in the summary, naming the ratio and the configured unit that would
 fit it when one does (within 5 %).
 """
@@ -161,10 +167,26 @@ from mgs_twin.rig.config import RigConfig, SignalConfig
 NS = 1_000_000_000
 OK, WARN, ERROR, STALE = 0, 1, 2, 3
 LEVEL_NAMES = {OK: "OK", WARN: "WARN", ERROR: "ERROR", STALE: "STALE"}
-#: indicators compared in ``mgs/residual``.
+#: indicators compared in ``rig_bridge: residual``.
 RESIDUAL_KEYS = ("vib.rms", "vib.kurtosis", "vib.fm4", "vib.ser_mesh1", "vib.sb_db_mesh1",
                  "gear.ser_mesh1", "cur.fe_amp", "iq.mean", "op.pinion_speed", "op.load_torque")
 CLOCK_OFFSET_WARN_S = 0.05
+#: the bridge node's name: the first part of its /diagnostics status names
+BRIDGE_NODE = "rig_bridge"
+#: the subsystems the rig's monitor diagnoses (``rig_bridge: <subsystem>``)
+SUBSYSTEMS = ("gear mesh", "shafts", "motor current")
+
+
+def status_name(task: str) -> str:
+    """The /diagnostics status name of the bridge's ``task``: ``"rig_bridge: <task>"``
+    (diagnostic_updater's ``node: task``, as ``diagnostics_msg`` of the monitor): a
+    subsystem of the rig's diagnosis (``gear mesh``), ``residual``, ``signal <name>``,
+    ``rig clock`` or ``realtime``."""
+    return f"{BRIDGE_NODE}: {task}"
+
+
+#: the status names of the rig's diagnosis, one per subsystem
+RIG_DIAGNOSIS = tuple(status_name(s) for s in SUBSYSTEMS)
 #: Silence [s] of a followed rig signal (shaft, brake_torque) after which the rig is lost
 #: (module docstring, "A rig that goes silent").
 RIG_TIMEOUT_S = 5.0
@@ -264,7 +286,7 @@ class RigBridgeNode(Node):
     def __init__(self, config: RigConfig, monitor: ConditionMonitor, *, context=None,
                  writer_getter: Callable[[], Any] = lambda: None, lag_warn_s: float = 0.25,
                  namespace: str = "mgs"):
-        super().__init__("rig_bridge", namespace=namespace, context=context)
+        super().__init__(BRIDGE_NODE, namespace=namespace, context=context)
         self.config = config
         self.monitor = monitor
         self._writer_getter = writer_getter
@@ -674,13 +696,13 @@ class RigBridgeNode(Node):
                     reason = (f"window {LEVEL_NAMES[lvl]} not confirmed ({self.confirm_windows} windows in a "
                               f"row needed): {reason}")
                 lvl = held
-            out.append(self._status(f"mgs/rig/{sub}", lvl, reason, vals))
+            out.append(self._status(status_name(sub), lvl, reason, vals))
         twin = self.twin_monitor.results[-1] if self.twin_monitor is not None and self.twin_monitor.results else None
         if twin is not None and r.valid:
             res = {k: r.indicators[k] - twin.indicators[k] for k in RESIDUAL_KEYS
                    if k in r.indicators and k in twin.indicators}
             self.residuals.append(res)
-            out.append(self._status("mgs/residual", OK, "rig - twin (healthy prediction), latest windows",
+            out.append(self._status(status_name("residual"), OK, "rig - twin (healthy prediction), latest windows",
                                     {k: f"{v:.6g}" for k, v in res.items()}))
         self._publish(out)
 
@@ -742,7 +764,7 @@ class RigBridgeNode(Node):
     def _realtime_status(self, now: float) -> DiagnosticStatus:
         c = self.coordinator
         if c is None or not c.started or self.sim0_wall_ns is None:
-            return self._status("mgs/realtime", STALE, "twin not started yet")
+            return self._status(status_name("realtime"), STALE, "twin not started yet")
         sim = c.min_progress_ns
         lag = (time.time_ns() - self.sim0_wall_ns - sim) * 1e-9
         self.lags.append(lag)
@@ -769,18 +791,18 @@ class RigBridgeNode(Node):
                 self.get_logger().error(msg)
         self.lagging_reports += level == WARN
         self.realtime_worst = max(self.realtime_worst, level)
-        return self._status("mgs/realtime", level, msg, vals)
+        return self._status(status_name("realtime"), level, msg, vals)
 
     def _clock_status(self) -> DiagnosticStatus:
         if self.offset_ns is None:
-            return self._status("mgs/rig/clock", STALE, "no stamped rig message yet")
+            return self._status(status_name("rig clock"), STALE, "no stamped rig message yet")
         off = self.offset_ns * 1e-9
         spread = (self.offset_ns - self._d_min) * 1e-9
         vals = {"clock_offset_s": f"{off:.6f}", "delay_spread_s": f"{spread:.6f}"}
         if abs(off) > CLOCK_OFFSET_WARN_S:
-            return self._status("mgs/rig/clock", WARN, f"rig clock offset {off:+.3f} s from this host "
+            return self._status(status_name("rig clock"), WARN, f"rig clock offset {off:+.3f} s from this host "
                                 f"(estimated, compensated)", vals)
-        return self._status("mgs/rig/clock", OK, f"rig clock offset {off * 1e3:+.1f} ms", vals)
+        return self._status(status_name("rig clock"), OK, f"rig clock offset {off * 1e3:+.1f} ms", vals)
 
     def _signal_status(self, now: float, name: str) -> DiagnosticStatus:
         st = self.stats[name]
@@ -800,18 +822,18 @@ class RigBridgeNode(Node):
                 self.lost = (f"rig lost: no data on {sig.topic} ({name}) since {st.last_recv_mono - self.mono0:.2f} s "
                              f"wall, {silent:.1f} s (the limit: {self.rig_timeout_s:g} s, --rig-timeout)")
                 self.get_logger().error(self.lost)
-            return self._status(f"mgs/rig/{name}", STALE, f"no data for {silent:.1f} s on {sig.topic} "
+            return self._status(status_name(f"signal {name}"), STALE, f"no data for {silent:.1f} s on {sig.topic} "
                                 f"(rig stopped publishing?); the twin keeps its last operating point", vals)
         if now - st.last_rejected_mono < 5.0:
-            return self._status(f"mgs/rig/{name}", WARN, f"rejected {st.rejected} values "
+            return self._status(status_name(f"signal {name}"), WARN, f"rejected {st.rejected} values "
                                 f"(last: {st.last_reason}); not followed", vals)
         if now - st.last_issue_mono < 5.0:
-            return self._status(f"mgs/rig/{name}", WARN, f"dropped frames: {st.dropped}, late frames: "
+            return self._status(status_name(f"signal {name}"), WARN, f"dropped frames: {st.dropped}, late frames: "
                                 f"{st.late} (since start)", vals)
         if name == "shaft" and self.unit_warning and self._mismatch_since is not None:
-            return self._status(f"mgs/rig/{name}", WARN, self.unit_warning, vals)
+            return self._status(status_name(f"signal {name}"), WARN, self.unit_warning, vals)
         extra = f", data again {now - st.recovered_mono:.1f} s ago" if now - st.recovered_mono < 10 else ""
-        return self._status(f"mgs/rig/{name}", OK, f"receiving{extra}", vals)
+        return self._status(status_name(f"signal {name}"), OK, f"receiving{extra}", vals)
 
     def _check_speed_against_reference(self, now: float) -> None:
         """The measured shaft speed against the rig's speed reference (module docstring,
@@ -1061,7 +1083,7 @@ class LiveReport:
         worst: Dict[str, int] = {}
         last: Dict[str, Tuple[float, int, str]] = {}
         for t, n, lv, msg in self.diagnostics:
-            if n.startswith("mgs/rig/") and n[8:] in ("gear mesh", "shafts", "motor current"):
+            if n in RIG_DIAGNOSIS:
                 if lv != STALE:
                     worst[n] = max(worst.get(n, OK), lv)
                 last[n] = (t, lv, msg)
@@ -1069,7 +1091,7 @@ class LiveReport:
             later = [a for _, a, _b in stops if a >= t - 0.5]
             since = (f"; the rig's data stopped at {min(later):.2f} s: no verdict since" if later else "")
             lines.append(f"  {n}: worst {LEVEL_NAMES[worst.get(n, STALE)]}; last (at {t:.2f} s wall{since}) {msg}")
-        ft = self.first("mgs/rig/gear mesh")
+        ft = self.first(status_name("gear mesh"))
         if ft is not None:
             lines.append(f"  first gear-mesh alarm on the rig at {ft:.2f} s wall")
         if self.bag_dir is not None:
