@@ -46,3 +46,56 @@ def live_recordings(tmp_path_factory):
         assert rep.ok, rep.message
         out[name] = root / name
     return out
+
+
+@pytest.fixture(scope="session")
+def record_default_run(tmp_path_factory):
+    """A factory: ``record_default_run(folder, bag="run", timeout_s=60, **overrides)`` runs the
+    default scenario with ``overrides`` (``Scenario.with_overrides``) over ROS in a private
+    domain with ``mgs run``'s api, records it into ``<tmp>/<folder>*/<bag>`` and returns
+    ``(RunReport, scenario, bag folder)``; the run must succeed.  For the module fixtures
+    of the tests that replay or view one short run."""
+    from mgs_twin.api import run_twin
+    from mgs_twin.lockstep.domain import private_domain
+    from mgs_twin.scenario import load_scenario
+
+    def record(folder: str, bag: str = "run", timeout_s: float = 60, **overrides):
+        scenario = load_scenario("default").with_overrides(**overrides)
+        bag_dir = tmp_path_factory.mktemp(folder) / bag
+        with private_domain() as d:
+            rep = run_twin(scenario, bag_dir=bag_dir, domain_id=d, log=lambda s: None, timeout_s=timeout_s)
+        assert rep.ok, rep.message
+        return rep, scenario, bag_dir
+
+    return record
+
+
+@pytest.fixture(scope="session")
+def play_in_thread():
+    """``play_in_thread(bag_dir, options, domain_id) -> (thread, out)``: ``replay_bag`` in a
+    daemon thread of this process; returns once its player is ready (at most 20 s), which
+    must have started without an error.  ``out["player"]`` is the player, ``out["report"]``
+    its report once the thread ends, ``out["error"]`` what it raised (re-raised by the test)."""
+    import threading
+
+    from mgs_twin.recording.replay import replay_bag
+
+    def play(bag_dir, options, domain_id):
+        out = {}
+        ready = threading.Event()
+
+        def run():
+            try:
+                out["report"] = replay_bag(bag_dir, options, domain_id=domain_id, log=lambda s: None,
+                                           on_ready=lambda p: (out.setdefault("player", p), ready.set()))
+            except BaseException as exc:  # noqa: BLE001 - re-raised in the test thread
+                out["error"] = exc
+                ready.set()
+
+        th = threading.Thread(target=run, daemon=True)
+        th.start()
+        assert ready.wait(20)
+        assert "error" not in out, out.get("error")
+        return th, out
+
+    return play

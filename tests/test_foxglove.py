@@ -22,8 +22,7 @@ websockets = pytest.importorskip("websockets")
 
 from mgs_twin import cli
 from mgs_twin.bag import deserialize, info, read_messages
-from mgs_twin.lockstep.domain import private_domain
-from mgs_twin.recording.replay import PlayOptions, replay_bag
+from mgs_twin.recording.replay import PlayOptions
 from mgs_twin.scenario import load_scenario
 from mgs_twin.viewer.bridge import FoxgloveBridge, stamped_first
 
@@ -38,14 +37,8 @@ SUBPROTOCOL = "foxglove.sdk.v1"
 
 
 @pytest.fixture(scope="module")
-def bag(tmp_path_factory):
-    from mgs_twin.api import run_twin
-
-    scenario = load_scenario("default").with_overrides(duration_s=0.7, speed_rpm=1500)
-    bag_dir = tmp_path_factory.mktemp("fox") / "run"
-    with private_domain() as d:
-        rep = run_twin(scenario, bag_dir=bag_dir, domain_id=d, log=lambda s: None, timeout_s=90)
-    assert rep.ok, rep.message
+def bag(record_default_run):
+    rep, _, bag_dir = record_default_run("fox", timeout_s=90, duration_s=0.7, speed_rpm=1500)
     assert len(rep.windows) >= 1
     return bag_dir
 
@@ -93,23 +86,14 @@ async def _client(url, topics, want, resume, timeout_s=60.0):
     return channels, frames
 
 
-def test_replay_over_foxglove_decodes_with_the_advertised_schema(bag, domain_id):
+def test_replay_over_foxglove_decodes_with_the_advertised_schema(bag, domain_id, play_in_thread):
     bi = info(bag)
     state = list(read_messages(bag, topics=[STATE]))
     inds = list(read_messages(bag, topics=[IND]))
     assert len(inds) >= 1
-    out, ready = {}, threading.Event()
     with FoxgloveBridge(0, domain_id=domain_id, log=lambda s: None) as bridge:
         url = bridge.url
-
-        def play():
-            out["report"] = replay_bag(
-                bag, PlayOptions(rate=1.0, topics=[STATE, IND], start_paused=True), domain_id=domain_id,
-                log=lambda s: None, on_ready=lambda p: (out.setdefault("player", p), ready.set()))
-
-        th = threading.Thread(target=play, daemon=True)
-        th.start()
-        assert ready.wait(20)
+        th, out = play_in_thread(bag, PlayOptions(rate=1.0, topics=[STATE, IND], start_paused=True), domain_id)
         player = out["player"]
 
         async def resume():

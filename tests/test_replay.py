@@ -16,7 +16,6 @@ import os
 import shutil
 import subprocess
 import sys
-import threading
 import time
 import warnings
 
@@ -32,10 +31,8 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 
 from mgs_twin import cli
 from mgs_twin.bag import info, read_messages
-from mgs_twin.lockstep.domain import private_domain
 from mgs_twin.lockstep.protocol import decode_stamp
 from mgs_twin.recording.replay import PlayOptions, replay_bag
-from mgs_twin.scenario import load_scenario
 
 pytestmark = pytest.mark.ros
 
@@ -44,14 +41,8 @@ STATE = "/mgs/gearbox/state"
 
 
 @pytest.fixture(scope="module")
-def live(tmp_path_factory):
-    from mgs_twin.api import run_twin
-
-    scenario = load_scenario("default").with_overrides(duration_s=0.7, speed_rpm=1500)
-    bag_dir = tmp_path_factory.mktemp("replay") / "live"
-    with private_domain() as d:
-        rep = run_twin(scenario, bag_dir=bag_dir, domain_id=d, log=lambda s: None, timeout_s=60)
-    assert rep.ok, rep.message
+def live(record_default_run):
+    rep, scenario, bag_dir = record_default_run("replay", "live", duration_s=0.7, speed_rpm=1500)
     assert len(rep.windows) >= 1
     return rep, scenario, bag_dir
 
@@ -105,24 +96,6 @@ class _Sink:
         self.ex.shutdown()
         self.node.destroy_node()
         rclpy.shutdown(context=self.ctx)
-
-
-def _play_in_thread(bag_dir, options, domain_id):
-    out = {}
-    ready = threading.Event()
-
-    def run():
-        try:
-            out["report"] = replay_bag(bag_dir, options, domain_id=domain_id, log=lambda s: None,
-                                       on_ready=lambda p: (out.setdefault("player", p), ready.set()))
-        except BaseException as exc:  # noqa: BLE001 - re-raised in the test thread
-            out["error"] = exc
-            ready.set()
-
-    th = threading.Thread(target=run, daemon=True)
-    th.start()
-    assert ready.wait(20)
-    return th, out
 
 
 @pytest.mark.slow
@@ -186,13 +159,13 @@ def test_replay_into_monitor_equals_live_and_offline(live, tmp_path, domain_id):
         assert dict(a.diagnosis.levels) == dict(b.diagnosis.levels)
 
 
-def test_replay_schedules_by_log_time_at_rate_with_clock(live, domain_id):
+def test_replay_schedules_by_log_time_at_rate_with_clock(live, domain_id, play_in_thread):
     rep, scenario, bag_dir = live
     stored = [(m.log_time_ns, m.data) for m in read_messages(bag_dir, topics=[STATE])]
     sink = _Sink(domain_id, [STATE], clock=True)
     try:
         rate = 2.0
-        th, out = _play_in_thread(bag_dir, PlayOptions(rate=rate, clock_hz=50.0, topics=[STATE],
+        th, out = play_in_thread(bag_dir, PlayOptions(rate=rate, clock_hz=50.0, topics=[STATE],
                                                        wait_for_subscribers_s=10.0), domain_id)
         assert sink.spin_until(lambda: len(sink.got[STATE]) == len(stored) and not th.is_alive(), 30)
         sink.spin_until(lambda: False, 0.2)    # the last /clock
@@ -215,14 +188,14 @@ def test_replay_schedules_by_log_time_at_rate_with_clock(live, domain_id):
     assert out["report"].clock_messages == len(c)
 
 
-def test_offset_duration_loop(live, domain_id):
+def test_offset_duration_loop(live, domain_id, play_in_thread):
     rep, scenario, bag_dir = live
     opts = PlayOptions(rate=20.0, topics=[STATE], start_offset_s=0.2, playback_duration_s=0.1)
     r = replay_bag(bag_dir, opts, domain_id=domain_id, log=lambda s: None)
     assert r.published == {STATE: 101}             # stamps 0.200 .. 0.300 s inclusive
     assert (r.start_ns, r.end_ns) == (200_000_000, 300_000_000)
     # loop until stopped
-    th, out = _play_in_thread(bag_dir, PlayOptions(rate=20.0, topics=[STATE], loop=True,
+    th, out = play_in_thread(bag_dir, PlayOptions(rate=20.0, topics=[STATE], loop=True,
                                                    playback_duration_s=0.1), domain_id)
     time.sleep(0.6)                                # ~ 0.1 s bag / 20 = 5 ms a loop
     out["player"].stop()
@@ -231,13 +204,13 @@ def test_offset_duration_loop(live, domain_id):
     assert out["report"].published[STATE] >= 2 * 101
 
 
-def test_pause_play_next_resume_services(live, domain_id):
+def test_pause_play_next_resume_services(live, domain_id, play_in_thread):
 
     rep, scenario, bag_dir = live
     stamps = [m.log_time_ns for m in read_messages(bag_dir, topics=[STATE])]
     sink = _Sink(domain_id, [STATE])
     try:
-        th, out = _play_in_thread(bag_dir, PlayOptions(rate=10.0, topics=[STATE], start_paused=True,
+        th, out = play_in_thread(bag_dir, PlayOptions(rate=10.0, topics=[STATE], start_paused=True,
                                                        wait_for_subscribers_s=10.0), domain_id)
         call, _ = _seek_client(sink)
 
@@ -310,7 +283,7 @@ def test_rerun_refuses_a_bag_without_a_stored_scenario(tmp_path, capsys):
     assert "foreign" in err and "no stored scenario" in err
 
 
-def test_clock_before_every_message(live, domain_id):
+def test_clock_before_every_message(live, domain_id, play_in_thread):
     """``--clock-topics-all``: /clock carries each message's log time just before it;
     the bag's own /clock is then not replayed (one time source)."""
     rep, scenario, bag_dir = live
@@ -318,7 +291,7 @@ def test_clock_before_every_message(live, domain_id):
               if m.log_time_ns <= 100_000_000]
     sink = _Sink(domain_id, [STATE], clock=True)
     try:
-        th, out = _play_in_thread(bag_dir, PlayOptions(rate=5.0, clock_each_message=True,
+        th, out = play_in_thread(bag_dir, PlayOptions(rate=5.0, clock_each_message=True,
                                                        topics=[STATE, "/clock"], playback_duration_s=0.1,
                                                        wait_for_subscribers_s=10.0), domain_id)
         assert sink.spin_until(lambda: len(sink.got[STATE]) == len(stamps) and not th.is_alive(), 20)
@@ -359,7 +332,7 @@ def _seek_client(sink):
     return call, seek
 
 
-def test_seek_while_paused_then_play_next(live, domain_id):
+def test_seek_while_paused_then_play_next(live, domain_id, play_in_thread):
     """rosbag2's seek semantics, paused: the next message is the first at or after the
     time; before the start -> the start (offset included); past the end -> false,
     nothing changes; the (timed) /clock shows the target at once."""
@@ -367,7 +340,7 @@ def test_seek_while_paused_then_play_next(live, domain_id):
     stamps = [m.log_time_ns for m in read_messages(bag_dir, topics=[STATE])]
     sink = _Sink(domain_id, [STATE], clock=True)
     try:
-        th, out = _play_in_thread(bag_dir, PlayOptions(rate=10.0, topics=[STATE], start_paused=True,
+        th, out = play_in_thread(bag_dir, PlayOptions(rate=10.0, topics=[STATE], start_paused=True,
                                                        start_offset_s=0.2, clock_hz=50.0,
                                                        wait_for_subscribers_s=10.0), domain_id)
         call, seek = _seek_client(sink)
@@ -406,7 +379,7 @@ def test_seek_while_paused_then_play_next(live, domain_id):
     assert not out["player"].seek(300_000_000)                   # playback ended: no seek
 
 
-def test_seek_while_playing_backwards_and_forwards(live, domain_id):
+def test_seek_while_playing_backwards_and_forwards(live, domain_id, play_in_thread):
     """Seeking while playing: after the service answers, the next message is the first
     at or after the target (no older one slips out), playback goes on at the rate,
     and /clock jumps back and forth with it."""
@@ -418,7 +391,7 @@ def test_seek_while_playing_backwards_and_forwards(live, domain_id):
         return decode_stamp(sink.got[STATE][-1][1]) if sink.got[STATE] else -1
 
     try:
-        th, out = _play_in_thread(bag_dir, PlayOptions(rate=1.0, topics=[STATE], clock_hz=50.0,
+        th, out = play_in_thread(bag_dir, PlayOptions(rate=1.0, topics=[STATE], clock_hz=50.0,
                                                        wait_for_subscribers_s=10.0), domain_id)
         call, seek = _seek_client(sink)
         assert sink.spin_until(lambda: last() >= 400_000_000, 10)
@@ -451,7 +424,7 @@ def test_seek_while_playing_backwards_and_forwards(live, domain_id):
     assert out["report"].seeks == 2
 
 
-def test_remap_publishes_old_under_new(live, domain_id):
+def test_remap_publishes_old_under_new(live, domain_id, play_in_thread):
     """``--remap OLD:=NEW``: a subscriber on NEW receives exactly the bag's messages of
     OLD (bytes, order), nothing is published on OLD; the player's /clock remaps too."""
     rep, scenario, bag_dir = live
@@ -463,7 +436,7 @@ def test_remap_publishes_old_under_new(live, domain_id):
     from rosgraph_msgs.msg import Clock
     sink.node.create_subscription(Clock, "/clock", lambda m: plain_clock.append(m), 100)
     try:
-        th, out = _play_in_thread(bag_dir, PlayOptions(rate=10.0, topics=[STATE], clock_hz=40.0,
+        th, out = play_in_thread(bag_dir, PlayOptions(rate=10.0, topics=[STATE], clock_hz=40.0,
                                                        remap=[f"{STATE}:={new}", "clock:=replay/clock"],
                                                        wait_for_subscribers_s=10.0), domain_id)
         assert sink.spin_until(lambda: len(sink.got[new]) == len(stored) and not th.is_alive(), 30)

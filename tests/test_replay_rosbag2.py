@@ -8,7 +8,6 @@ this process (its own rclpy context) into a sink node in another context.
 """
 from __future__ import annotations
 
-import threading
 import time
 
 import pytest
@@ -23,10 +22,8 @@ from rosbag2_interfaces import srv as rb2
 
 from mgs_twin import cli
 from mgs_twin.bag import info, read_messages
-from mgs_twin.lockstep.domain import private_domain
 from mgs_twin.lockstep.protocol import decode_stamp
-from mgs_twin.recording.replay import PlayOptions, plan_topics, replay_bag
-from mgs_twin.scenario import load_scenario
+from mgs_twin.recording.replay import PlayOptions, plan_topics
 
 pytestmark = pytest.mark.ros
 
@@ -35,15 +32,8 @@ NODE = "/mgs_player"
 
 
 @pytest.fixture(scope="module")
-def bag(tmp_path_factory):
-    from mgs_twin.api import run_twin
-
-    scenario = load_scenario("default").with_overrides(duration_s=0.3)
-    bag_dir = tmp_path_factory.mktemp("rb2") / "run"
-    with private_domain() as d:
-        rep = run_twin(scenario, bag_dir=bag_dir, domain_id=d, log=lambda s: None, timeout_s=60)
-    assert rep.ok, rep.message
-    return bag_dir
+def bag(record_default_run):
+    return record_default_run("rb2", duration_s=0.3)[2]
 
 
 class _Sink:
@@ -87,32 +77,13 @@ class _Sink:
         rclpy.shutdown(context=self.ctx)
 
 
-def _play(bag_dir, options, domain_id):
-    out = {}
-    ready = threading.Event()
-
-    def run():
-        try:
-            out["report"] = replay_bag(bag_dir, options, domain_id=domain_id, log=lambda s: None,
-                                       on_ready=lambda p: (out.setdefault("player", p), ready.set()))
-        except BaseException as exc:  # noqa: BLE001 - re-raised in the test thread
-            out["error"] = exc
-            ready.set()
-
-    th = threading.Thread(target=run, daemon=True)
-    th.start()
-    assert ready.wait(20)
-    assert "error" not in out, out.get("error")
-    return th, out
-
-
-def test_pause_resume_toggle_is_paused_rates_play_stop(bag, domain_id):
+def test_pause_resume_toggle_is_paused_rates_play_stop(bag, domain_id, play_in_thread):
     """Every control service of rosbag2's Jazzy player, with its types, answers as rosbag2's:
     is_paused, pause, resume, toggle_paused, get_rate, set_rate (> 0 only), play (false
     while a playback runs) and stop (the playback ends, reported stopped)."""
     sink = _Sink(domain_id)
     try:
-        th, out = _play(bag, PlayOptions(rate=0.05, topics=[STATE], start_paused=True), domain_id)
+        th, out = play_in_thread(bag, PlayOptions(rate=0.05, topics=[STATE], start_paused=True), domain_id)
         assert sink.call("is_paused", rb2.IsPaused).paused is True
         assert sink.call("get_rate", rb2.GetRate).rate == pytest.approx(0.05)
         assert sink.call("set_rate", rb2.SetRate, rate=2.5).success is True
@@ -140,14 +111,14 @@ def test_pause_resume_toggle_is_paused_rates_play_stop(bag, domain_id):
     assert out["report"].published[STATE] < len(list(read_messages(bag, topics=[STATE])))
 
 
-def test_play_next_and_burst(bag, domain_id):
+def test_play_next_and_burst(bag, domain_id, play_in_thread):
     """play_next publishes one message when paused (false when playing); burst(n) publishes
     n at once and says so; burst(0) the rest of the playback; after the last, play_next
     answers false (and the player exits).  The sink receives the bag's messages in order, none twice."""
     stamps = [m.log_time_ns for m in read_messages(bag, topics=[STATE])]
     sink = _Sink(domain_id)
     try:
-        th, out = _play(bag, PlayOptions(rate=1.0, topics=[STATE], start_paused=True,
+        th, out = play_in_thread(bag, PlayOptions(rate=1.0, topics=[STATE], start_paused=True,
                                          wait_for_subscribers_s=10.0), domain_id)
         assert sink.call("play_next", rb2.PlayNext).success is True
         assert sink.spin_until(lambda: len(sink.got) == 1, 10)
@@ -167,10 +138,10 @@ def test_play_next_and_burst(bag, domain_id):
     assert out["report"].published[STATE] == len(stamps)
 
 
-def test_burst_and_play_next_refused_while_playing(bag, domain_id):
+def test_burst_and_play_next_refused_while_playing(bag, domain_id, play_in_thread):
     sink = _Sink(domain_id)
     try:
-        th, out = _play(bag, PlayOptions(rate=0.02, topics=[STATE]), domain_id)
+        th, out = play_in_thread(bag, PlayOptions(rate=0.02, topics=[STATE]), domain_id)
         assert sink.call("burst", rb2.Burst, num_messages=3).actually_burst == 0
         assert sink.call("play_next", rb2.PlayNext).success is False
         sink.call("stop", rb2.Stop)
@@ -179,12 +150,12 @@ def test_burst_and_play_next_refused_while_playing(bag, domain_id):
         sink.close()
 
 
-def test_seek_with_rosbag2_type(bag, domain_id):
+def test_seek_with_rosbag2_type(bag, domain_id, play_in_thread):
     """~/seek (rosbag2_interfaces/srv/Seek): paused, the next message is the first at or after it."""
     stamps = [m.log_time_ns for m in read_messages(bag, topics=[STATE])]
     sink = _Sink(domain_id)
     try:
-        th, out = _play(bag, PlayOptions(topics=[STATE], start_paused=True, wait_for_subscribers_s=10.0),
+        th, out = play_in_thread(bag, PlayOptions(topics=[STATE], start_paused=True, wait_for_subscribers_s=10.0),
                         domain_id)
         req_t = stamps[100] - 400_000                              # between two messages
         from builtin_interfaces.msg import Time
@@ -201,12 +172,12 @@ def test_seek_with_rosbag2_type(bag, domain_id):
     assert sink.got == [stamps[100]]
 
 
-def test_delay_holds_the_first_message(bag, domain_id):
+def test_delay_holds_the_first_message(bag, domain_id, play_in_thread):
     """-d/--delay S: nothing is published for S s of wall time, then the playback runs."""
     sink = _Sink(domain_id)
     try:
         t0 = time.monotonic()
-        th, out = _play(bag, PlayOptions(rate=5.0, topics=[STATE], delay_s=1.5), domain_id)
+        th, out = play_in_thread(bag, PlayOptions(rate=5.0, topics=[STATE], delay_s=1.5), domain_id)
         assert sink.spin_until(lambda: len(sink.got) > 0, 20)
         first = time.monotonic() - t0
         th.join(20)
@@ -254,7 +225,7 @@ def test_cli_refuses_bad_filters_and_overrides(bag, tmp_path, capsys):
     assert "-s sqlite3, but the bag's storage is mcap" in capsys.readouterr().err
 
 
-def test_qos_profile_overrides_apply_to_the_publisher(bag, tmp_path, domain_id):
+def test_qos_profile_overrides_apply_to_the_publisher(bag, tmp_path, domain_id, play_in_thread):
     """--qos-profile-overrides-path: the player's publisher of the topic offers the file's
     profile (seen by another node through the graph), the others keep the recorded one."""
     from mgs_twin.bag.qos_overrides import load_qos_overrides
@@ -264,7 +235,7 @@ def test_qos_profile_overrides_apply_to_the_publisher(bag, tmp_path, domain_id):
                  "  durability: volatile\n")
     sink = _Sink(domain_id)
     try:
-        th, out = _play(bag, PlayOptions(topics=[STATE, "/mgs/motor/state"], start_paused=True,
+        th, out = play_in_thread(bag, PlayOptions(topics=[STATE, "/mgs/motor/state"], start_paused=True,
                                          qos_overrides=load_qos_overrides(f)), domain_id)
 
         def pubs(topic):
