@@ -61,16 +61,21 @@ def test_a_run_with_a_params_file_reruns_identical(bag, capsys):
     assert "result: IDENTICAL" in out
 
 
-def test_the_same_bag_without_its_overrides_reruns_different(bag, tmp_path, capsys):
+def _copy_with_overrides(bag, out_bag, overrides_text: str, messages: bool = True):
+    """A copy of ``bag`` whose stored ``parameter_overrides`` are ``overrides_text``."""
     bi = info(bag)
-    out_bag = tmp_path / "no_overrides"
     w = BagWriter(out_bag)
     for t in bi.topics.values():
         w.add_topic(t.name, t.type, t.qos)
-    w.write_metadata("mgs_twin", {**bi.mgs_twin, "parameter_overrides": "{}\n"})
-    for m in read_messages(bag):
+    w.write_metadata("mgs_twin", {**bi.mgs_twin, "parameter_overrides": overrides_text})
+    for m in read_messages(bag) if messages else ():
         w.write(m.topic, m.data, m.log_time_ns, m.publish_time_ns)
     w.close()
+    return out_bag
+
+
+def test_the_same_bag_without_its_overrides_reruns_different(bag, tmp_path, capsys):
+    out_bag = _copy_with_overrides(bag, tmp_path / "no_overrides", "{}\n")
     capsys.readouterr()
     assert cli.main(["rerun", str(out_bag)]) == 1
     out = capsys.readouterr().out
@@ -79,13 +84,7 @@ def test_the_same_bag_without_its_overrides_reruns_different(bag, tmp_path, caps
 
 
 def test_stored_overrides_that_are_not_a_mapping_are_refused_naming_the_field(bag, tmp_path, capsys):
-    bi = info(bag)
-    out_bag = tmp_path / "bad_overrides"
-    w = BagWriter(out_bag)
-    for t in bi.topics.values():
-        w.add_topic(t.name, t.type, t.qos)
-    w.write_metadata("mgs_twin", {**bi.mgs_twin, "parameter_overrides": "- 1\n- 2\n"})
-    w.close()
+    out_bag = _copy_with_overrides(bag, tmp_path / "bad_overrides", "- 1\n- 2\n", messages=False)
     assert cli.main(["rerun", str(out_bag)]) == 2
     err = capsys.readouterr().err
     assert "parameter_overrides" in err and str(out_bag) in err and "Traceback" not in err
