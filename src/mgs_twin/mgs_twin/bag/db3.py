@@ -25,43 +25,11 @@ from pathlib import Path
 from typing import Any, Iterable, Iterator, Mapping
 
 from .errors import CorruptBagError, NotABagError
-from .metadata import METADATA_FILENAME
+from .metadata import METADATA_FILENAME, cached_bagfile_information as _metadata
 
 STORAGE_ID = "sqlite3"
 #: Prefix of the custom_data keys that carry a named metadata record (module docstring).
 CUSTOM_PREFIX_SEP = "."
-
-
-_META_CACHE: dict[tuple, Any] = {}
-
-
-def _metadata(root: Path) -> dict[str, Any] | None:
-    """``rosbag2_bagfile_information`` of ``root/metadata.yaml`` (None: absent or unreadable).
-
-    Parsed once per version of the file (its path, size and mtime): a player re-reads
-    the bag at every seek and loop, and a YAML parse there would stall the playback
-    (measured: a 0.19 s late message under load).
-    """
-    import yaml
-
-    path = root / METADATA_FILENAME
-    try:
-        st = path.stat()
-    except OSError:
-        return None
-    key = (str(path.resolve()), st.st_size, st.st_mtime_ns)
-    if key in _META_CACHE:
-        return _META_CACHE[key]
-    try:
-        doc = yaml.load(path.read_text(), Loader=getattr(yaml, "CSafeLoader", yaml.SafeLoader))
-    except (OSError, yaml.YAMLError, UnicodeDecodeError, RecursionError):
-        return None                       # the MCAP path reports what is wrong with it
-    meta = doc.get("rosbag2_bagfile_information") if isinstance(doc, dict) else None
-    meta = meta if isinstance(meta, dict) else None
-    if len(_META_CACHE) > 64:
-        _META_CACHE.clear()
-    _META_CACHE[key] = meta
-    return meta
 
 
 def is_sqlite3_bag(bag_dir: str | Path) -> bool:

@@ -240,8 +240,8 @@ def format_metadata_check(bag: BagInfo) -> str:
 
 def _rosbag2_compression(bag: BagInfo) -> str:
     """`` (rosbag2: MESSAGE zstd)`` when metadata.yaml names rosbag2's compression, else ""."""
-    from .db3 import _metadata
-    meta = _metadata(bag.path) or {}
+    from .metadata import cached_bagfile_information
+    meta = cached_bagfile_information(bag.path) or {}
     mode = str(meta.get("compression_mode") or "")
     if not mode or mode.lower() == "none":
         return ""

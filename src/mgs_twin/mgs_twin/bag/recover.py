@@ -333,10 +333,10 @@ def _unpack_file_compressed(root: Path, keep_original: bool) -> list[str]:
     unpacked."""
     import zstandard
 
-    from .db3 import _metadata
+    from .metadata import cached_bagfile_information
 
     packed = sorted(root.glob("*.mcap.zstd"))
-    if not packed or _metadata(root) is not None:
+    if not packed or cached_bagfile_information(root) is not None:
         return []
     done = []
     for src in packed:
