@@ -140,6 +140,8 @@ class FoxgloveBridge:
         import rclpy
         from rclpy.executors import SingleThreadedExecutor
 
+        from mgs_twin.lockstep.protocol import decode_stamp
+        self._decode_stamp = decode_stamp       # resolved once: _forward runs for every message
         self._fctx = foxglove.Context()
         bridge = self
 
@@ -304,17 +306,16 @@ class FoxgloveBridge:
 
     # -- forwarding (executor thread) ----------------------------------------------------
     def _forward(self, s: _Served, data) -> None:
-        from mgs_twin.lockstep.protocol import decode_stamp
-
         data = bytes(data)
         if s.stamped and len(data) >= 12:
-            t_ns = decode_stamp(data)
+            t_ns = self._decode_stamp(data)
         elif self._clock_ns is not None:
             t_ns = self._clock_ns
         else:
             t_ns = time.time_ns()
         if s.type_name == CLOCK_TYPE and len(data) >= 12:
-            self._clock_ns = decode_stamp(data)
+            # a Clock's first field is its Time: decoded above as t_ns (stamped)
+            self._clock_ns = t_ns if s.stamped else self._decode_stamp(data)
             self._server.broadcast_time(self._clock_ns)
         if s.clients:
             s.channel.log(data, log_time=t_ns)
