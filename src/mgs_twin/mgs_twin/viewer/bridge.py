@@ -284,25 +284,25 @@ class FoxgloveBridge:
         s.subscription = self._node.create_subscription(
             message_class(s.type_name), s.topic, lambda data, s=s: self._forward(s, data), qos, raw=True)
 
+    def _clients_of(self, channel_id: int) -> Optional[Set[int]]:
+        """The client set of a channel (a served topic's or its derived topic's); None: unknown.
+        Call with the lock held."""
+        s = self._by_channel.get(channel_id)
+        if s is None:
+            return None
+        return s.clients if s.channel.id() == channel_id else self._derived_clients[s.derived]
+
     def _on_subscribe(self, client_id: int, channel_id: int) -> None:
         with self._lock:
-            s = self._by_channel.get(channel_id)
-            if s is None:
-                return
-            if s.channel.id() == channel_id:
-                s.clients.add(client_id)
-            else:
-                self._derived_clients[s.derived].add(client_id)
+            clients = self._clients_of(channel_id)
+            if clients is not None:
+                clients.add(client_id)
 
     def _on_unsubscribe(self, client_id: int, channel_id: int) -> None:
         with self._lock:
-            s = self._by_channel.get(channel_id)
-            if s is None:
-                return
-            if s.channel.id() == channel_id:
-                s.clients.discard(client_id)
-            else:
-                self._derived_clients[s.derived].discard(client_id)
+            clients = self._clients_of(channel_id)
+            if clients is not None:
+                clients.discard(client_id)
 
     # -- forwarding (executor thread) ----------------------------------------------------
     def _forward(self, s: _Served, data) -> None:
