@@ -415,3 +415,58 @@ def test_ros_args_remaps_apply_to_the_live_twin(domain_id):
         node.destroy_node()
         rclpy.shutdown(context=ctx)
     assert got["/live_twin/state"] > 10 and got["/mgs/gearbox/state"] == 0, got
+
+
+@pytest.mark.ros
+def test_wait_for_rig_keeps_the_operating_point_when_the_rig_pauses_at_start(domain_id):
+    """A rig (here a node publishing the configured topics in this process) that goes quiet
+    right after it is up: the bridge waits up to 3 s for the rig monitor's first windows, and
+    its speed and torque of the last second are then empty.  The operating point seen when
+    the rig came up holds (before: None, and a TypeError formatting it, seen on a loaded
+    machine in test_drops_clock_offset_stop_and_garbage_are_reported_and_recovered)."""
+    import math
+
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from sensor_msgs.msg import Imu, JointState
+    from std_msgs.msg import Float64
+
+    from mgs_twin.live.bridge import RigBridgeNode, rig_monitor, wait_for_rig
+
+    cfg = parse_rig_config("""
+name: t
+signals:
+  shaft: {topic: /r/enc, type: sensor_msgs/msg/JointState, unit: rad/s}
+  brake_torque: {topic: /r/brake, type: std_msgs/msg/Float64, unit: N*m}
+  vibration: {topic: /r/acc, type: sensor_msgs/msg/Imu, unit: m/s^2, sample_rate: 20000}
+""", "t.yaml")
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=domain_id)
+    try:
+        bridge = RigBridgeNode(cfg, rig_monitor(cfg), context=ctx)
+        rig = rclpy.create_node("quiet_rig", context=ctx)
+        enc = rig.create_publisher(JointState, "/r/enc", 100)
+        brake = rig.create_publisher(Float64, "/r/brake", 100)
+        rig.create_publisher(Imu, "/r/acc", 100)             # advertised, silent: no windows
+        ex = SingleThreadedExecutor(context=ctx)
+        ex.add_node(bridge)
+        deadline = time.monotonic() + 10
+        while not all(bridge.count_publishers(t) for t in ("/r/enc", "/r/brake", "/r/acc")) \
+                and time.monotonic() < deadline:
+            ex.spin_once(timeout_sec=0.05)
+        t0 = time.time_ns()
+        for k in range(30):                                  # 100 rad/s, 5 N*m, then nothing
+            m = JointState(name=["pinion"], position=[100.0 * k * 1e-3], velocity=[100.0])
+            m.header.stamp.sec, m.header.stamp.nanosec = divmod(t0 + k * 1_000_000, 10**9)
+            enc.publish(m)
+            brake.publish(Float64(data=5.0))
+        t_start = time.monotonic()
+        speed, load = wait_for_rig(bridge, ex, wait_s=10, log=lambda s: None)
+        assert time.monotonic() - t_start >= 3.0               # it waited for windows that never came
+        assert speed == pytest.approx(100.0, rel=1e-12) and load == pytest.approx(5.0, rel=1e-12)
+        assert math.isfinite(speed)
+        ex.shutdown()
+        rig.destroy_node()
+        bridge.destroy_node()
+    finally:
+        rclpy.shutdown(context=ctx)

@@ -1009,12 +1009,22 @@ def wait_for_rig(bridge: RigBridgeNode, executor, wait_s: float,
                             f"{st[n].rejected}" + (f" (last: {st[n].last_reason})" if st[n].rejected else "")
                             for n, k in need.items() if valid[n] < k)
             raise LiveError(f"no valid operating point from the rig within {wait_s:g} s: {why}")
+    # the operating point now, while the rig's data is fresh (a rig or a loaded machine may
+    # deliver nothing in the next seconds: then this one holds, not None)
+    up_speed, up_load = bridge._rig_op(time.monotonic(), window_s=1.0)
     # the rig's own diagnosis needs no twin: let its first windows be judged before the
     # twin is built (the executor does not run while it is)
     t_diag = time.monotonic() + 3.0
     while len(bridge.results) < bridge.confirm_windows and time.monotonic() < t_diag:
         _spin(executor, 0.01)
     speed, load = bridge._rig_op(time.monotonic(), window_s=1.0)
+    speed = up_speed if speed is None else speed
+    load = up_load if load is None else load
+    if speed is None or load is None:
+        raise LiveError(f"no valid operating point from the rig in the last second "
+                        f"({'shaft speed' if speed is None else 'brake torque'} missing on "
+                        f"{config.signals['shaft' if speed is None else 'brake_torque'].topic}): "
+                        f"the rig stopped publishing while the twin was starting")
     log(f"rig {config.name!r}: all {len(seen)} topics up; operating point {speed * 60 / (2 * math.pi):.1f} rpm, "
         f"{load:.2f} N*m")
     return speed, load
