@@ -140,6 +140,8 @@ class FoxgloveBridge:
         import rclpy
         from rclpy.executors import SingleThreadedExecutor
 
+        from mgs_twin.lockstep.protocol import decode_stamp
+        self._decode_stamp = decode_stamp       # resolved once: _forward runs for every message
         self._fctx = foxglove.Context()
         bridge = self
 
@@ -282,39 +284,38 @@ class FoxgloveBridge:
         s.subscription = self._node.create_subscription(
             message_class(s.type_name), s.topic, lambda data, s=s: self._forward(s, data), qos, raw=True)
 
+    def _clients_of(self, channel_id: int) -> Optional[Set[int]]:
+        """The client set of a channel (a served topic's or its derived topic's); None: unknown.
+        Call with the lock held."""
+        s = self._by_channel.get(channel_id)
+        if s is None:
+            return None
+        return s.clients if s.channel.id() == channel_id else self._derived_clients[s.derived]
+
     def _on_subscribe(self, client_id: int, channel_id: int) -> None:
         with self._lock:
-            s = self._by_channel.get(channel_id)
-            if s is None:
-                return
-            if s.channel.id() == channel_id:
-                s.clients.add(client_id)
-            else:
-                self._derived_clients[s.derived].add(client_id)
+            clients = self._clients_of(channel_id)
+            if clients is not None:
+                clients.add(client_id)
 
     def _on_unsubscribe(self, client_id: int, channel_id: int) -> None:
         with self._lock:
-            s = self._by_channel.get(channel_id)
-            if s is None:
-                return
-            if s.channel.id() == channel_id:
-                s.clients.discard(client_id)
-            else:
-                self._derived_clients[s.derived].discard(client_id)
+            clients = self._clients_of(channel_id)
+            if clients is not None:
+                clients.discard(client_id)
 
     # -- forwarding (executor thread) ----------------------------------------------------
     def _forward(self, s: _Served, data) -> None:
-        from mgs_twin.lockstep.protocol import decode_stamp
-
         data = bytes(data)
         if s.stamped and len(data) >= 12:
-            t_ns = decode_stamp(data)
+            t_ns = self._decode_stamp(data)
         elif self._clock_ns is not None:
             t_ns = self._clock_ns
         else:
             t_ns = time.time_ns()
         if s.type_name == CLOCK_TYPE and len(data) >= 12:
-            self._clock_ns = decode_stamp(data)
+            # a Clock's first field is its Time: decoded above as t_ns (stamped)
+            self._clock_ns = t_ns if s.stamped else self._decode_stamp(data)
             self._server.broadcast_time(self._clock_ns)
         if s.clients:
             s.channel.log(data, log_time=t_ns)
