@@ -11,9 +11,13 @@
      "loads": [...],             # brake torque [N*m], increasing
      "units": {"vib.rms": "m/s^2", ...},
      "rig": {"name": "mgs_twin", "gear_stages": [[55, 75]]},   # optional: where it was made
+     "speed_scale": "log",       # optional: interpolate in log speed (default "linear")
      "indicators": {"vib.rms": {"mean": [[...]], "std": [[...]],
                                 "n": [[...]]}, ...}}   # [speed][load]
 
+* :class:`RelativeCrackCalibration` — an indicator's change against the
+  healthy mean at the same operating point → crack depth ratio, from crack
+  ladders at several operating points (interpolated between them).
 * :class:`CrackCalibration` — indicator value → crack depth ratio, a
   monotone piecewise-cubic (PCHIP, Fritsch & Carlson, SIAM J. Numer. Anal.
   17 (1980) 238-246) through the depth-averaged samples after the
@@ -29,10 +33,12 @@ from typing import Dict, Iterable, Mapping, Optional, Sequence, Tuple
 
 import numpy as np
 
-__all__ = ["Baseline", "BaselineTable", "load_baseline_table", "CrackCalibration"]
+__all__ = ["Baseline", "BaselineTable", "load_baseline_table", "CrackCalibration", "RelativeCrackCalibration"]
 
 FORMAT = "mgs_monitor.baseline_table/1"
 CAL_FORMAT = "mgs_monitor.crack_calibration/1"
+REL_CAL_FORMAT = "mgs_monitor.relative_crack_calibration/1"
+SPEED_SCALES = ("linear", "log")
 
 
 def _finite(v: float) -> bool:
@@ -94,19 +100,29 @@ class BaselineTable:
     speeds : (S,) increasing motor speeds [rad/s]; loads : (L,) increasing
     brake torques [N*m]; mean, std : name -> (S, L) arrays [indicator unit];
     n : name -> (S, L) sample counts; units : name -> unit string.
+    speed_scale : "linear" (default) or "log": interpolate (and measure cells) in
+        speed or in log speed (speeds > 0); on a geometric speed grid "log" makes
+        every cell the same width, as the indicators' dependence on speed (orders,
+        resonances crossed by the mesh harmonics) is closer to uniform in log speed.
     A single speed or load (S = 1 or L = 1) is allowed: that axis is constant.
     """
 
     def __init__(self, speeds: Sequence[float], loads: Sequence[float],
                  mean: Mapping[str, np.ndarray], std: Mapping[str, np.ndarray],
                  n: Optional[Mapping[str, np.ndarray]] = None,
-                 units: Optional[Mapping[str, str]] = None) -> None:
+                 units: Optional[Mapping[str, str]] = None, speed_scale: str = "linear") -> None:
+        if speed_scale not in SPEED_SCALES:
+            raise ValueError(f"BaselineTable speed_scale = {speed_scale!r}: must be one of {SPEED_SCALES}")
+        self.speed_scale = speed_scale
         self.speeds = np.asarray(speeds, dtype=float)
         self.loads = np.asarray(loads, dtype=float)
         for nm, ax in (("speeds", self.speeds), ("loads", self.loads)):
             if ax.ndim != 1 or ax.size < 1 or not np.all(np.isfinite(ax)) or np.any(np.diff(ax) <= 0):
                 raise ValueError(f"BaselineTable.{nm} = {ax.tolist()}: must be finite, "
                                  f"strictly increasing, at least one value")
+        if speed_scale == "log" and self.speeds[0] <= 0:
+            raise ValueError(f"BaselineTable.speeds = {self.speeds.tolist()}: must be > 0 with speed_scale 'log'")
+        self._sx = np.log(self.speeds) if speed_scale == "log" else self.speeds
         shape = (self.speeds.size, self.loads.size)
         self.mean: Dict[str, np.ndarray] = {}
         self.std: Dict[str, np.ndarray] = {}
@@ -130,7 +146,7 @@ class BaselineTable:
 
     @classmethod
     def from_samples(cls, samples: Mapping[Tuple[float, float], Iterable[Mapping[str, float]]],
-                     units: Optional[Mapping[str, str]] = None) -> "BaselineTable":
+                     units: Optional[Mapping[str, str]] = None, speed_scale: str = "linear") -> "BaselineTable":
         """Build the table from indicator samples per operating point.
 
         samples : {(speed [rad/s], load [N*m]): [indicator dict per window, ...]}.
@@ -160,7 +176,7 @@ class BaselineTable:
                 for j, l in enumerate(loads):
                     b = base[(s, l)]
                     mean[k][i, j], std[k][i, j], n[k][i, j] = b.mean[k], b.std[k], b.n[k]
-        return cls(speeds, loads, mean, std, n, units)
+        return cls(speeds, loads, mean, std, n, units, speed_scale)
 
     @classmethod
     def single(cls, baseline: Baseline, units: Optional[Mapping[str, str]] = None) -> "BaselineTable":
@@ -187,14 +203,21 @@ class BaselineTable:
         w = (xc - ax[i]) / (ax[i + 1] - ax[i])
         return i, i + 1, float(w), outside
 
+    def _speed_weights(self, speed: float) -> Tuple[int, int, float, bool]:
+        """:meth:`_weights` on the speed axis, in log speed with ``speed_scale`` "log"."""
+        if self.speed_scale == "log":
+            return self._weights(self._sx, math.log(speed) if speed > 0 else -math.inf)
+        return self._weights(self.speeds, speed)
+
     def lookup(self, speed: float, load: float) -> Tuple[Dict[str, Tuple[float, float]], bool]:
         """Interpolated (mean, std) per indicator at (speed [rad/s], load [N*m]).
 
-        Bilinear in speed and load; outside the grid the nearest edge value
-        is used, and the second return value is True when the point lies
-        beyond an edge by more than ``EDGE_TOLERANCE`` of that axis' span.
+        Bilinear in speed (log speed with ``speed_scale`` "log") and load;
+        outside the grid the nearest edge value is used, and the second
+        return value is True when the point lies beyond an edge by more than
+        ``EDGE_TOLERANCE`` of that axis' span.
         """
-        i0, i1, wi, out_s = self._weights(self.speeds, speed)
+        i0, i1, wi, out_s = self._speed_weights(speed)
         j0, j1, wj, out_l = self._weights(self.loads, load)
         res = {}
         for k in self.mean:
@@ -210,10 +233,16 @@ class BaselineTable:
         """The table's own interpolation error per indicator at (speed, load) [indicator unit].
 
         Estimated by leave-one-out over the grid: on each axis with >= 3
-        nodes, every interior node's mean is predicted linearly from its two
-        neighbours on that axis; the largest miss along the grid line (the
-        row or column through the query's cell corners) is the error
-        scale e.  On an axis with 2 nodes (no node to leave out) the scale
+        nodes, an interior node's mean is predicted linearly from its two
+        neighbours on that axis; the largest miss at the corners of the
+        query's cell (the interior ones among its two nodes on that axis,
+        on the grid lines through the cell, so a stencil of two cells around
+        the query's cell) is the error scale e: the curvature where the
+        query is, not the worst anywhere on the line (on a fine grid a
+        resonance at one end of the speed range would otherwise widen the
+        spread everywhere; on a 3-node axis the two are the same).  The miss
+        of a node predicted over two cells is four times the mid-cell error
+        of one cell for a quadratic curve: e errs on the safe side.  On an axis with 2 nodes (no node to leave out) the scale
         is half the difference of the two nodes, the largest deviation of a
         monotone curve from the straight line through them.  A one-node axis
         adds nothing (the indicator is taken as constant along it).  At the
@@ -222,18 +251,19 @@ class BaselineTable:
         error grows as w (1 − w) for a smooth curve), and the two axes add
         in quadrature.
         """
-        i0, i1, wi, _ = self._weights(self.speeds, speed)
+        i0, i1, wi, _ = self._speed_weights(speed)
         j0, j1, wj, _ = self._weights(self.loads, load)
         fs, fl = 4.0 * wi * (1.0 - wi), 4.0 * wj * (1.0 - wj)
         out: Dict[str, float] = {}
         for k, m in self.mean.items():
-            es = self._axis_error(m, self.speeds, (j0, j1), axis=0) if fs > 0 else 0.0
-            el = self._axis_error(m, self.loads, (i0, i1), axis=1) if fl > 0 else 0.0
+            es = self._axis_error(m, self._sx, (j0, j1), axis=0, cell=(i0, i1)) if fs > 0 else 0.0
+            el = self._axis_error(m, self.loads, (i0, i1), axis=1, cell=(j0, j1)) if fl > 0 else 0.0
             out[k] = math.hypot(fs * es, fl * el)
         return out
 
     @staticmethod
-    def _axis_error(m: np.ndarray, ax: np.ndarray, lines: Tuple[int, int], axis: int) -> float:
+    def _axis_error(m: np.ndarray, ax: np.ndarray, lines: Tuple[int, int], axis: int,
+                    cell: Tuple[int, int]) -> float:
         if ax.size < 2:
             return 0.0
         err = 0.0
@@ -242,7 +272,9 @@ class BaselineTable:
             if ax.size == 2:
                 err = max(err, 0.5 * abs(v[1] - v[0]))
                 continue
-            for i in range(1, ax.size - 1):
+            for i in sorted(set(cell)):
+                if not 0 < i < ax.size - 1:
+                    continue
                 w = (ax[i] - ax[i - 1]) / (ax[i + 1] - ax[i - 1])
                 err = max(err, abs(v[i] - ((1 - w) * v[i - 1] + w * v[i + 1])))
         return float(err)
@@ -254,7 +286,7 @@ class BaselineTable:
             if ax.size == 1:
                 if abs(x - ax[0]) > 0.01 * max(abs(ax[0]), 1.0):
                     return False
-            elif self._weights(ax, x)[3]:
+            elif (self._speed_weights(x) if ax is self.speeds else self._weights(ax, x))[3]:
                 return False
         return True
 
@@ -268,7 +300,8 @@ class BaselineTable:
         what the table covers: the verdict is UNKNOWN, never an alarm
         from edge values.
         """
-        span = (f"{self.speeds[0]:.4g}..{self.speeds[-1]:.4g} rad/s × "
+        span = (f"{self.speeds[0]:.4g}..{self.speeds[-1]:.4g} rad/s"
+                + (" (log)" if self.speed_scale == "log" else "") + " × "
                 f"{self.loads[0]:.4g}..{self.loads[-1]:.4g} N*m")
         if not self.covers(speed, load):
             return None, (f"operating point {speed:.4g} rad/s, {load:.4g} N*m is outside the baseline "
@@ -282,6 +315,7 @@ class BaselineTable:
     def to_json(self) -> dict:
         return {"format": FORMAT, "speeds": self.speeds.tolist(), "loads": self.loads.tolist(),
                 "units": self.units, **({"rig": self.rig} if self.rig else {}),
+                **({"speed_scale": self.speed_scale} if self.speed_scale != "linear" else {}),
                 "indicators": {k: {"mean": self.mean[k].tolist(), "std": self.std[k].tolist(),
                                    "n": self.n[k].tolist()} for k in self.mean}}
 
@@ -297,7 +331,8 @@ class BaselineTable:
         ind = doc["indicators"]
         t = cls(doc["speeds"], doc["loads"], {k: v["mean"] for k, v in ind.items()},
                 {k: v["std"] for k, v in ind.items()},
-                {k: v["n"] for k, v in ind.items() if "n" in v}, doc.get("units", {}))
+                {k: v["n"] for k, v in ind.items() if "n" in v}, doc.get("units", {}),
+                doc.get("speed_scale", "linear"))
         t.rig = dict(doc.get("rig") or {})
         return t
 
@@ -413,3 +448,145 @@ class CrackCalibration:
         lo, hi = np.min(self.values), np.max(self.values)
         vc = min(max(value, lo), hi)
         return float(self._f(vc))
+
+
+class RelativeCrackCalibration:
+    """Crack depth ratio [1] from an indicator's change against the healthy reference at the
+    same operating point, calibrated on crack ladders at several operating points.
+
+    The change of a window's value x against the healthy mean μ at its operating point
+    (the reference the diagnosis scores it against) is c = x − μ [dB] for an indicator in
+    dB (``kind`` "db") and c = ln(x / μ) [1] otherwise (``kind`` "log_ratio"; x, μ > 0).
+    On a ladder at operating point (speed_i, load_j) the change of the depth-mean values
+    is c_ij(d_k) (0 at d_0 = 0, the healthy runs at that point); at a query point the curve
+    c(d) is the bilinear interpolation of the c_ij (in log speed and load, clamped to the
+    ladder grid's edges) and the estimate is its monotone (PCHIP) inverse at the window's c,
+    clamped to the calibrated depths.
+
+    Assumed: the change a crack makes varies smoothly over the operating envelope, so a
+    ladder grid 2-3 times coarser than the healthy table's holds it; each indicator is kept
+    only where its curve is strictly monotone in depth at every ladder point (the same
+    direction everywhere: :meth:`from_ladders`), so every interpolated curve is monotone
+    too.  Invalid: outside the healthy table (no μ: no estimate); beyond the ladder grid
+    (clamped: the edge ladders' curves are used, e.g. below its lowest load); for depths
+    past the ladder's deepest (the estimate saturates there); on another gearbox or
+    sensor chain (the twin's own calibration).
+
+    Parameters
+    ----------
+    indicator : indicator name; kind : "db" or "log_ratio";
+    speeds : (S,) increasing ladder speeds [rad/s] (> 0); loads : (L,) increasing loads [N*m];
+    depths : (K,) increasing depth ratios [1], the first 0;
+    changes : (S, L, K) change c at each ladder point and depth [dB or 1], strictly
+        monotone in depth at every point, all in the same direction.
+    """
+
+    #: the monitor passes the reference mean and the operating point (:meth:`estimate_at`)
+    relative = True
+    KINDS = ("db", "log_ratio")
+
+    def __init__(self, indicator: str, kind: str, speeds: Sequence[float], loads: Sequence[float],
+                 depths: Sequence[float], changes) -> None:
+        self.indicator, self.kind = indicator, kind
+        self.speeds = np.asarray(speeds, dtype=float)
+        self.loads = np.asarray(loads, dtype=float)
+        self.depths = np.asarray(depths, dtype=float)
+        self.changes = np.asarray(changes, dtype=float)
+        where = f"RelativeCrackCalibration({indicator})"
+        if kind not in self.KINDS:
+            raise ValueError(f"{where}: kind = {kind!r}, must be one of {self.KINDS}")
+        for nm, ax in (("speeds", self.speeds), ("loads", self.loads), ("depths", self.depths)):
+            if ax.ndim != 1 or ax.size < 1 or not np.all(np.isfinite(ax)) or np.any(np.diff(ax) <= 0):
+                raise ValueError(f"{where}: {nm} = {ax.tolist()} must be finite and strictly increasing")
+        if self.speeds[0] <= 0 or self.depths.size < 2:
+            raise ValueError(f"{where}: speeds must be > 0 and depths >= 2 values, got "
+                             f"{self.speeds.tolist()}, {self.depths.tolist()}")
+        shape = (self.speeds.size, self.loads.size, self.depths.size)
+        if self.changes.shape != shape or not np.all(np.isfinite(self.changes)):
+            raise ValueError(f"{where}: changes must be finite of shape {shape}, got {self.changes.shape}")
+        dc = np.diff(self.changes, axis=2)
+        if not (np.all(dc > 0) or np.all(dc < 0)):
+            raise ValueError(f"{where}: changes must be strictly monotone in depth at every ladder point, "
+                             f"in one direction")
+
+    def change(self, value: float, mean: float) -> float:
+        """The change c of ``value`` against the healthy ``mean`` (class docstring); NaN if undefined."""
+        if not (_finite(value) and _finite(mean)):
+            return float("nan")
+        if self.kind == "db":
+            return float(value - mean)
+        if value <= 0 or mean <= 0:
+            return float("nan")
+        return math.log(value / mean)
+
+    @staticmethod
+    def _w(ax: np.ndarray, x: float) -> Tuple[int, int, float]:
+        if ax.size == 1:
+            return 0, 0, 0.0
+        xc = min(max(x, ax[0]), ax[-1])
+        i = int(min(np.searchsorted(ax, xc, side="right") - 1, ax.size - 2))
+        return i, i + 1, float((xc - ax[i]) / (ax[i + 1] - ax[i]))
+
+    def curve(self, speed: float, load: float) -> np.ndarray:
+        """(K,) change against depth at (speed [rad/s], load [N*m]): bilinear in log speed and
+        load over the ladder points, clamped to their range."""
+        i0, i1, wi = self._w(np.log(self.speeds), math.log(max(speed, 1e-300)))
+        j0, j1, wj = self._w(self.loads, load)
+        c = self.changes
+        return ((1 - wi) * ((1 - wj) * c[i0, j0] + wj * c[i0, j1])
+                + wi * ((1 - wj) * c[i1, j0] + wj * c[i1, j1]))
+
+    def estimate_at(self, value: float, mean: float, speed: float, load: float) -> float:
+        """Crack depth ratio [1] of a window's ``value`` against the healthy ``mean`` at its
+        operating point (speed [rad/s], load [N*m]); NaN when the change is undefined."""
+        from scipy.interpolate import PchipInterpolator
+        c = self.change(value, mean)
+        if not math.isfinite(c):
+            return float("nan")
+        cv = self.curve(speed, load)
+        order = np.argsort(cv)
+        cc = min(max(c, float(cv.min())), float(cv.max()))
+        return float(PchipInterpolator(cv[order], self.depths[order], extrapolate=False)(cc))
+
+    @classmethod
+    def from_ladders(cls, indicator: str, kind: str, speeds: Sequence[float], loads: Sequence[float],
+                     depths: Sequence[float], values, healthy_sigma, min_sigma: float = 3.0,
+                     min_step: float = 0.05) -> Optional["RelativeCrackCalibration"]:
+        """The calibration from depth-mean values at every ladder point, or None when the
+        indicator does not qualify.
+
+        values : (S, L, K) depth-mean indicator values, depth 0 the healthy mean at the point;
+        healthy_sigma : (S, L) healthy spread at each point, in the change's unit (dB, or the
+        relative spread σ/μ for "log_ratio").  Kept when, at every ladder point, the changes
+        are strictly monotone in depth in one common direction, each step at least
+        ``min_step`` of the point's total change per step, and the total change exceeds
+        ``min_sigma`` healthy spreads (a curve through changes buried in the noise only adds
+        noise to the estimate).
+        """
+        v = np.asarray(values, dtype=float)
+        if kind == "log_ratio":
+            if np.any(v <= 0) or not np.all(np.isfinite(v)):
+                return None
+            ch = np.log(v / v[:, :, :1])
+        else:
+            if not np.all(np.isfinite(v)):
+                return None
+            ch = v - v[:, :, :1]
+        sig = np.asarray(healthy_sigma, dtype=float)
+        total = ch[:, :, -1]
+        sign = np.sign(total)
+        if not (np.all(sign > 0) or np.all(sign < 0)):
+            return None
+        steps = np.diff(ch, axis=2) * sign[:, :, None]
+        per_step = np.abs(total)[:, :, None] / steps.shape[2]
+        if np.any(steps <= min_step * per_step) or np.any(np.abs(total) <= min_sigma * sig):
+            return None
+        return cls(indicator, kind, speeds, loads, depths, ch)
+
+    def to_json(self) -> dict:
+        return {"indicator": self.indicator, "kind": self.kind, "changes": self.changes.tolist()}
+
+    @classmethod
+    def from_json(cls, doc: Mapping, speeds: Sequence[float], loads: Sequence[float],
+                  depths: Sequence[float]) -> "RelativeCrackCalibration":
+        return cls(doc["indicator"], doc["kind"], speeds, loads, depths, doc["changes"])

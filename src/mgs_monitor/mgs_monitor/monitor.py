@@ -259,7 +259,9 @@ class ConditionMonitor:
     learn_baseline_windows : N > 0 opts in to learning the baseline from the
         first N evaluated windows instead (only with ``baseline=None``: a
         gearbox cracked from the start would otherwise be learned as healthy).
-    calibrations : crack calibration curves; the crack estimate is their median.
+    calibrations : crack calibration curves (baseline.CrackCalibration, or
+        baseline.RelativeCrackCalibration against the reference at the window's
+        operating point); the crack estimate is their median.
     """
 
     def __init__(self, params: MonitorParams, baseline: Optional[BaselineTable] = None,
@@ -562,7 +564,8 @@ class ConditionMonitor:
                                                   vib_ok and (cur_ok or not p.require_current))
         crack = None
         if (vib_ok or cur_ok) and not transient:
-            est = [c.estimate(vals[c.indicator]) for c in self.calibrations if c.indicator in vals]
+            est = [self._estimate(c, vals, reference, speed, load) for c in self.calibrations
+                   if c.indicator in vals]
             est = [e for e in est if math.isfinite(e)]
             crack = float(np.median(est)) if est else None
         if "vibration" in unavailable:
@@ -585,6 +588,16 @@ class ConditionMonitor:
         spectra, self._spectra = self._spectra, None
         return WindowResult(t_s_ns, t_e_ns, vals, units, diag, dict(self.counters), valid,
                             spectra if vib_ok else None)
+
+    @staticmethod
+    def _estimate(c, vals: Dict[str, float], reference, speed: float, load: float) -> float:
+        # a calibration relative to the healthy reference (baseline.RelativeCrackCalibration)
+        # needs the reference mean at this operating point: none (outside it) -> no estimate
+        if getattr(c, "relative", False):
+            if not reference or c.indicator not in reference:
+                return float("nan")
+            return c.estimate_at(vals[c.indicator], reference[c.indicator][0], speed, load)
+        return c.estimate(vals[c.indicator])
 
     def _reference(self, speed: float, load: float, vals: Dict[str, float], complete: bool):
         # a reference source with its own coverage and spread (BaselineTable.reference, the
