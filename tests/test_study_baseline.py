@@ -8,7 +8,8 @@ import textwrap
 
 import pytest
 
-from mgs_twin.diagnosis.baselines import BASELINE_FILE, CALIBRATION_FILE, SETTLE_S, sweep
+from mgs_twin.diagnosis.baselines import (BASELINE_FILE, CALIBRATION_FILE, DEPTHS, GRID_NM, GRID_RPM, LADDER_NM,
+                                          LADDER_RPM, SETTLE_S, sweep)
 from mgs_twin.study.api import baseline_study_file, run_study_file
 from mgs_twin.study.api import sweep as study_sweep
 from mgs_twin.study.baseline import tables_from_study
@@ -43,16 +44,17 @@ def test_shipped_baseline_study_is_the_sweeps_design():
     healthy = [r for r in s.runs if r.design == "healthy"]
     crack = [r for r in s.runs if r.design == "crack"]
     assert [(r.value("speed_rpm"), r.value("load_nm"), r.value("seed")) for r in healthy] == \
-        [(sp, ld, seed) for sp in (500.0, 1000.0, 1500.0) for ld in (2.0, 5.0, 8.0) for seed in (0, 1, 2)]
-    assert [(r.value("crack"), r.value("seed")) for r in crack] == \
-        [(d, seed) for d in (0.0, 0.25, 0.5, 0.75) for seed in (0, 1, 2)]
-    assert {r.value("speed_rpm") for r in crack} == {1500.0} and {r.value("load_nm") for r in crack} == {5.0}
+        [(sp, ld, seed) for sp in GRID_RPM for ld in GRID_NM for seed in (0, 1, 2)]
+    # the ladders' depth 0 is the healthy grid's runs at the ladder point (a grid point)
+    assert [(r.value("speed_rpm"), r.value("load_nm"), r.value("crack"), r.value("seed")) for r in crack] == \
+        [(sp, ld, d, seed) for sp in LADDER_RPM for ld in LADDER_NM for d in DEPTHS[1:] for seed in (0, 1, 2)]
+    assert set(LADDER_RPM) <= set(GRID_RPM) and set(LADDER_NM) <= set(GRID_NM) and DEPTHS[0] == 0.0
     assert {(r.duration_s, r.settle_s, r.diagnosis) for r in s.runs} == {(3.0, SETTLE_S, "none")}
 
 
 def test_baseline_from_the_study_table_is_byte_identical_to_the_serial_sweep(tmp_path):
     sweep(tmp_path / "sweep", speeds_rpm=(1500.0,), loads_nm=(3.0, 6.0), depths=(0.0, 0.6), duration_s=1.6,
-          calibration_point=(1500.0, 5.0), seeds=(0, 1), log=lambda s: None)
+          ladder_rpm=(1500.0,), ladder_nm=(5.0,), seeds=(0, 1), log=lambda s: None)
     f = tmp_path / "small.yaml"
     f.write_text(SMALL.replace("duration_s: 1.6", "duration_s: 9.0"))     # mgs sweep --duration sets it
     study_sweep(tmp_path / "from_study", duration_s=1.6, work=tmp_path / "study", serial=True, study_file=f,

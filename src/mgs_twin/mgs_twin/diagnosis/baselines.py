@@ -8,24 +8,29 @@ feeds the condition monitor exactly as the monitor node does and writes
 * ``healthy_baseline.json``: indicator mean and spread per (speed, load)
   (``mgs_monitor.baseline.BaselineTable``), the default reference of the
   diagnosis, so a gearbox cracked from the first second is still diagnosed;
-* ``crack_calibration.json``: indicator value against crack depth ratio for
-  the indicators that grow monotonically with depth
-  (``mgs_monitor.baseline.CrackCalibration``), the crack-severity estimate.
+* ``crack_calibration.json``: each indicator's change against the healthy
+  mean at the same operating point (dB, or the log ratio) against crack depth
+  ratio, on crack ladders at a grid of operating points, for the indicators
+  that change monotonically with depth at every one of them
+  (``mgs_monitor.baseline.RelativeCrackCalibration``), the crack-severity
+  estimate anywhere in the table.
 
 The shipped files live in ``ros2_ws/baselines/``; they were made with
-``mgs sweep --duration 3`` (3 s per run, noise seeds 0, 1, 2: 12-39 steady
-windows per operating point; ~2.5 min wall) — re-create them after changing
-the physics, the indicators or the sensor model (monitoring.SensorNoise).
+``mgs sweep --duration 3`` (``ros2_ws/studies/baseline.yaml``: 3 s per run,
+noise seeds 0, 1, 2) — re-create them after changing the physics, the
+indicators or the sensor model (monitoring.SensorNoise).
 """
 from __future__ import annotations
 
 import json
+import math
 from dataclasses import replace
 from pathlib import Path
 from typing import Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
-from mgs_monitor.baseline import BaselineTable, CrackCalibration, load_baseline_table
+from mgs_monitor.baseline import (REL_CAL_FORMAT, BaselineTable, CrackCalibration, RelativeCrackCalibration,
+                                  load_baseline_table)
 from mgs_monitor.monitor import ConditionMonitor, MonitorParams, WindowResult
 
 from mgs_twin.diagnosis.monitoring import DEFAULT_NOISE, MONITOR_PORTS, SensorNoise, feed
@@ -41,6 +46,14 @@ SETTLE_S = 0.8
 SWEEP_SEEDS = (0, 1, 2)
 #: A calibrated indicator changes over the crack ladder by more than this many healthy spreads.
 CAL_MIN_SIGMA = 3.0
+#: The shipped grid (ros2_ws/studies/baseline.yaml): speed references [rpm], geometric (ratio
+#: 5^(1/7), even in log speed, the table's interpolation axis) from 300 rpm to the speed loop's
+#: 1500 rpm; brake torques [N*m] over 0.5-10 N*m; crack ladders on a 3 x 3 sub-grid.
+GRID_RPM = (300.0, 380.0, 475.0, 600.0, 750.0, 950.0, 1200.0, 1500.0)
+GRID_NM = (0.5, 1.25, 2.5, 3.75, 5.0, 6.25, 7.5, 8.75, 10.0)
+LADDER_RPM = (300.0, 600.0, 1500.0)
+LADDER_NM = (1.25, 5.0, 8.75)
+DEPTHS = (0.0, 0.25, 0.5, 0.75)
 
 
 def shipped_dir() -> Path:
@@ -50,14 +63,25 @@ def shipped_dir() -> Path:
 
 
 def load_shipped(folder: Optional[Path] = None) -> Tuple[Optional[BaselineTable], List[CrackCalibration]]:
-    """The shipped baseline table and calibrations (None / [] when not generated yet)."""
+    """The shipped baseline table and calibrations (None / [] when not generated yet).
+
+    A calibration file of the relative format (:func:`write_tables`) gives
+    ``RelativeCrackCalibration``s; one of the former absolute format (a ladder at
+    one point) ``CrackCalibration``s."""
     folder = shipped_dir() if folder is None else Path(folder)
     table = load_baseline_table(folder / BASELINE_FILE) if (folder / BASELINE_FILE).is_file() else None
-    cals: List[CrackCalibration] = []
+    cals: List = []
     path = folder / CALIBRATION_FILE
     if path.is_file():
-        for c in json.loads(path.read_text())["calibrations"]:
-            cals.append(CrackCalibration(c["indicator"], c["depths"], c["values"]))
+        doc = json.loads(path.read_text())
+        if doc.get("format") == REL_CAL_FORMAT:
+            lad = doc["ladder"]
+            for c in doc["calibrations"]:
+                cals.append(RelativeCrackCalibration.from_json(c, lad["speeds_rad_s"], lad["loads_nm"],
+                                                               lad["depths"]))
+        else:
+            for c in doc["calibrations"]:
+                cals.append(CrackCalibration(c["indicator"], c["depths"], c["values"]))
     return table, cals
 
 
@@ -113,92 +137,134 @@ def _steady(results: List[WindowResult]) -> List[WindowResult]:
         v.startswith("transient") for v in r.diagnosis.reasons.values())]
 
 
-def sweep(out_dir: Path, speeds_rpm: Sequence[float] = (500.0, 1000.0, 1500.0),
-          loads_nm: Sequence[float] = (2.0, 5.0, 8.0), depths: Sequence[float] = (0.0, 0.25, 0.5, 0.75),
-          duration_s: float = 3.0, calibration_point: Tuple[float, float] = (1500.0, 5.0),
+def sweep(out_dir: Path, speeds_rpm: Sequence[float] = GRID_RPM, loads_nm: Sequence[float] = GRID_NM,
+          depths: Sequence[float] = DEPTHS, duration_s: float = 3.0,
+          ladder_rpm: Sequence[float] = LADDER_RPM, ladder_nm: Sequence[float] = LADDER_NM,
           seeds: Sequence[int] = SWEEP_SEEDS, log=print) -> Tuple[Path, Path]:
-    """Run the sweep and write the two files into ``out_dir``.
+    """Run the sweep serially and write the two files into ``out_dir`` (what
+    ``mgs study ros2_ws/studies/baseline.yaml`` computes on Dask, byte for byte).
 
-    Every healthy operating point is run once per noise seed (``seeds``: the
-    sensor noise of monitoring.SensorNoise, the twin's default levels), so
-    the baseline spread holds the measurement noise and the run-to-run
-    scatter; windows before ``SETTLE_S`` and transient windows are left out.
-    The crack ladder runs at ``calibration_point`` with the same seeds; an
-    indicator is calibrated when its depth means are strictly monotone with
-    each step at least 5 % of the total change, and the total change exceeds
-    ``CAL_MIN_SIGMA`` healthy spreads (the diagnosis' spread floors
-    included): a curve through changes buried in the noise would only add
-    noise to the crack estimate (the median over the calibrated indicators).
+    Every healthy operating point (``speeds_rpm`` × ``loads_nm``) is run once per noise
+    seed (``seeds``: the sensor noise of monitoring.SensorNoise, the twin's default
+    levels), so the baseline spread holds the measurement noise and the run-to-run
+    scatter; windows before ``SETTLE_S`` and transient windows are left out.  The crack
+    ladders run at every point of ``ladder_rpm`` × ``ladder_nm`` with the same seeds, at
+    the depths of ``depths`` after the first (0: healthy, whose windows are the healthy
+    grid's at that point when it is a grid point, else a run of its own); the calibration
+    is :func:`write_tables`'s.
     """
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
+    def steady_windows(sp, ld, d):
+        res: List[WindowResult] = []
+        for seed in seeds:
+            mon = ConditionMonitor(MonitorParams())
+            res += _steady(monitored_batch_run(operating_scenario(sp, ld, d, duration_s, seed), mon, SETTLE_S))
+        return res
+
     samples: Dict[Tuple[float, float], List[Dict[str, float]]] = {}
     units: Dict[str, str] = {}
     for sp in speeds_rpm:
         for ld in loads_nm:
-            res: List[WindowResult] = []
-            for seed in seeds:
-                mon = ConditionMonitor(MonitorParams())
-                res += _steady(monitored_batch_run(operating_scenario(sp, ld, 0.0, duration_s, seed), mon,
-                                                   SETTLE_S))
+            res = steady_windows(sp, ld, 0.0)
             log(f"healthy {sp:g} rpm, {ld:g} N*m: {len(res)} steady windows over {len(seeds)} seeds")
             samples[(sp * RPM_TO_RAD_S, ld)] = [r.indicators for r in res]
             for r in res:
                 units.update(r.units)
-    by_depth: Dict[float, List[Dict[str, float]]] = {}
-    for d in depths:
-        res = []
-        for seed in seeds:
-            mon = ConditionMonitor(MonitorParams())
-            res += _steady(monitored_batch_run(operating_scenario(*calibration_point, d, duration_s, seed),
-                                               mon, SETTLE_S))
-        log(f"crack {d:g} at {calibration_point[0]:g} rpm, {calibration_point[1]:g} N*m: {len(res)} windows")
-        by_depth[d] = [r.indicators for r in res]
-    return write_tables(out_dir, samples, units, by_depth, calibration_point, seeds, duration_s, log)
+    ladders: Dict[Tuple[float, float], Dict[float, List[Dict[str, float]]]] = {}
+    for sp in ladder_rpm:
+        for ld in ladder_nm:
+            by_depth = ladders.setdefault((sp, ld), {})
+            for d in depths:
+                if d == 0.0 and (sp * RPM_TO_RAD_S, ld) in samples:
+                    continue
+                res = steady_windows(sp, ld, d)
+                log(f"crack {d:g} at {sp:g} rpm, {ld:g} N*m: {len(res)} windows")
+                by_depth[d] = [r.indicators for r in res]
+    return write_tables(out_dir, samples, units, ladders, seeds, duration_s, log)
 
 
 def write_tables(out_dir: Path, samples: Dict[Tuple[float, float], List[Dict[str, float]]],
-                 units: Dict[str, str], by_depth: Dict[float, List[Dict[str, float]]],
-                 calibration_point: Tuple[float, float], seeds: Sequence[int], duration_s: float,
-                 log=print) -> Tuple[Path, Path]:
+                 units: Dict[str, str],
+                 ladders: Dict[Tuple[float, float], Dict[float, List[Dict[str, float]]]],
+                 seeds: Sequence[int], duration_s: float, log=print) -> Tuple[Path, Path]:
     """Write the two files from the steady windows' indicators (what :func:`sweep` ran).
 
-    samples : {(speed [rad/s], load [N*m]): [indicator dict per steady healthy window]};
-    units : indicator -> unit (of the healthy windows); by_depth : {crack depth [1]:
-    [indicator dict per steady window at ``calibration_point`` (rpm, N*m)]}, depths in
-    increasing order, the first healthy. ``mgs study`` builds the same from its table
-    (mgs_twin.study.baseline).
+    samples : {(speed [rad/s], load [N*m]): [indicator dict per steady healthy window]},
+    a full grid; units : indicator -> unit (of the healthy windows); ladders :
+    {(speed [rpm], load [N*m]): {crack depth [1]: [indicator dict per steady window]}},
+    the ladder points a full grid, each with the same depths in increasing order; depth 0
+    may be left out at a point of the healthy grid (its healthy windows are used).
+    ``mgs study`` builds the same from its table (mgs_twin.study.baseline).
+
+    The table interpolates in log speed.  The calibration: at each ladder point the
+    depth-mean of every indicator, its change against the healthy mean there
+    (``RelativeCrackCalibration``: dB for indicators in dB, else the log ratio), and the
+    healthy spread in the same unit with the diagnosis' floors (MonitorParams
+    spread_floor_db, spread_floor_rel); kept are the indicators whose change is strictly
+    monotone at every ladder point in one direction, each step at least 5 % of the
+    point's total change per step, the total more than ``CAL_MIN_SIGMA`` healthy
+    spreads at every point (``RelativeCrackCalibration.from_ladders``).
+
+    Raises ValueError naming what is wrong: a missing grid point, ladder points that are
+    not a full grid, differing depths, depth 0 missing off the healthy grid.
     """
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    depths = list(by_depth)
-    table = BaselineTable.from_samples(samples, units)
+    table = BaselineTable.from_samples(samples, units, speed_scale="log")
     p0 = MonitorParams()
     table.rig = {"name": "mgs_twin", "gear_stages": [[p0.z_pinion, p0.z_gear]],
                  "source": "the twin's default parameter set (mgs sweep)"}
     table.save(out_dir / BASELINE_FILE)
+    l_rpm = sorted({k[0] for k in ladders})
+    l_nm = sorted({k[1] for k in ladders})
+    full: Dict[Tuple[float, float], Dict[float, List[Dict[str, float]]]] = {}
+    depths: Optional[List[float]] = None
+    for sp in l_rpm:
+        for ld in l_nm:
+            if (sp, ld) not in ladders:
+                raise ValueError(f"crack ladder at {sp:g} rpm, {ld:g} N*m missing: the ladder points must "
+                                 f"form a full grid ({l_rpm} rpm x {l_nm} N*m)")
+            by_depth = dict(ladders[(sp, ld)])
+            if 0.0 not in by_depth:
+                key = (sp * RPM_TO_RAD_S, ld)
+                if key not in samples:
+                    raise ValueError(f"crack ladder at {sp:g} rpm, {ld:g} N*m: no depth 0 and not a point of "
+                                     f"the healthy grid")
+                by_depth[0.0] = samples[key]
+            ds = sorted(by_depth)
+            if depths is None:
+                depths = ds
+            if ds != depths or ds[0] != 0.0 or len(ds) < 2:
+                raise ValueError(f"crack ladder at {sp:g} rpm, {ld:g} N*m: depths {ds}, expected the same "
+                                 f"increasing depths from 0 at every point ({depths})")
+            full[(sp, ld)] = {d: by_depth[d] for d in ds}
+    assert depths is not None
+    names = set.intersection(*(set(k for s in v for k in s) for lad in full.values() for v in lad.values()))
     cals = []
-    p = MonitorParams()
-    names = set.intersection(*(set(k for s in v for k in s) for v in by_depth.values()))
+    shape = (len(l_rpm), len(l_nm), len(depths))
     for name in sorted(names):
         if name.startswith("op."):
             continue
-        means = [float(np.mean([s[name] for s in by_depth[d] if name in s])) for d in depths]
-        diffs = np.diff(means)
-        spread = max(abs(means[-1] - means[0]), 1e-300)
-        h = np.array([s[name] for s in by_depth[depths[0]] if name in s])
-        floor = p.spread_floor_db if units.get(name, "").startswith("dB") else 0.0
-        sigma = max(float(h.std(ddof=1)) if h.size > 1 else 0.0, p.spread_floor_rel * abs(means[0]), floor)
-        # keep indicators that grow strictly with depth, by at least 5 % of their range per step,
-        # and by more than CAL_MIN_SIGMA healthy spreads in all
-        monotone = (np.all(diffs > 0.05 * spread / len(diffs)) or np.all(diffs < -0.05 * spread / len(diffs)))
-        if monotone and spread > CAL_MIN_SIGMA * sigma:
-            cals.append({"indicator": name, "depths": list(map(float, depths)), "values": means,
-                         "healthy_sigma": sigma})
+        kind = "db" if units.get(name, "").startswith("dB") else "log_ratio"
+        vals = np.empty(shape)
+        sig = np.empty(shape[:2])
+        for i, sp in enumerate(l_rpm):
+            for j, ld in enumerate(l_nm):
+                lad = full[(sp, ld)]
+                vals[i, j] = [float(np.mean([s[name] for s in lad[d] if name in s])) for d in depths]
+                h = np.array([s[name] for s in lad[0.0] if name in s])
+                sd = float(h.std(ddof=1)) if h.size > 1 else 0.0
+                mu = vals[i, j, 0]
+                sig[i, j] = (max(sd, p0.spread_floor_db) if kind == "db"
+                             else max(sd / abs(mu) if mu else math.inf, p0.spread_floor_rel))
+        c = RelativeCrackCalibration.from_ladders(name, kind, [sp * RPM_TO_RAD_S for sp in l_rpm], l_nm,
+                                                  depths, vals, sig, CAL_MIN_SIGMA)
+        if c is not None:
+            cals.append(c.to_json())
     path = out_dir / CALIBRATION_FILE
-    path.write_text(json.dumps({"operating_point": {"speed_rpm": calibration_point[0],
-                                                    "load_nm": calibration_point[1]},
+    path.write_text(json.dumps({"format": REL_CAL_FORMAT,
+                                "ladder": {"speeds_rpm": l_rpm, "speeds_rad_s": [sp * RPM_TO_RAD_S for sp in l_rpm],
+                                           "loads_nm": l_nm, "depths": list(map(float, depths))},
                                 "seeds": list(seeds), "duration_s": duration_s,
                                 "calibrations": cals}, indent=1))
-    log(f"wrote {out_dir / BASELINE_FILE} and {path} ({len(cals)} monotone indicators)")
+    log(f"wrote {out_dir / BASELINE_FILE} and {path} ({len(cals)} indicators monotone at every ladder point)")
     return out_dir / BASELINE_FILE, path

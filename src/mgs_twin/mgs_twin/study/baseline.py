@@ -1,8 +1,9 @@
 """The shipped healthy baseline and crack calibration, from a study's table.
 
 ``ros2_ws/studies/baseline.yaml`` is what ``mgs sweep`` runs: design
-``healthy`` (speed x load x noise seed, crack 0) and design ``crack`` (crack
-depth x noise seed at one operating point), 3 s per run, windows before
+``healthy`` (speed x load x noise seed, crack 0) and design ``crack`` (ladder
+speed x ladder load x crack depth x noise seed; depth 0 may be left out at a
+point of the healthy grid: its healthy runs are used), 3 s per run, windows before
 0.8 s not fed, no diagnosis. :func:`tables_from_study` gathers the steady
 windows' indicators from the study's table (``steady``: valid and not
 transient, the sweep's rule), per operating point in run order, and writes
@@ -34,8 +35,8 @@ def tables_from_study(table, out_dir: Path, healthy: str = HEALTHY, crack: str =
     Raises
     ------
     StudyError
-        A design missing, a crack ladder over more than one operating point, or a
-        healthy design that is not a full speed x load grid.
+        A design missing, crack ladders that are not a full speed x load grid or not
+        at the same depths, or a healthy design that is not a full speed x load grid.
     """
     from ..diagnosis.baselines import write_tables
     from ..scenario import RPM_TO_RAD_S
@@ -56,29 +57,28 @@ def tables_from_study(table, out_dir: Path, healthy: str = HEALTHY, crack: str =
         samples.setdefault((float(r["speed_rpm"]) * RPM_TO_RAD_S, float(r["load_nm"])), []).append(ind)
         for k in ind:
             units.setdefault(k, units_all[k])
-    by_depth: Dict[float, List[Dict[str, float]]] = {}
-    points = set()
+    ladders: Dict[Tuple[float, float], Dict[float, List[Dict[str, float]]]] = {}
     seeds: List[int] = []
     durations = set()
     for r in rows:
         if r["design"] == crack:
-            points.add((float(r["speed_rpm"]), float(r["load_nm"])))
+            by_depth = ladders.setdefault((float(r["speed_rpm"]), float(r["load_nm"])), {})
             by_depth.setdefault(float(r["crack"]), [])
             if r["seed"] not in seeds:
                 seeds.append(r["seed"])
             durations.add(r["duration_s"])
             if r["steady"]:
                 by_depth[float(r["crack"])].append({k: r[k] for k in names if r[k] is not None})
-    if len(points) != 1:
-        raise StudyError(f"design {crack!r}: a crack ladder is at one operating point, got {sorted(points)}")
-    if list(by_depth) != sorted(by_depth) or next(iter(by_depth)) != 0.0:
-        raise StudyError(f"design {crack!r}: crack depths must increase from 0, got {list(by_depth)}")
+    for pt, by_depth in ladders.items():
+        if list(by_depth) != sorted(by_depth):
+            raise StudyError(f"design {crack!r}: crack depths at {pt[0]:g} rpm, {pt[1]:g} N*m must increase, "
+                             f"got {list(by_depth)}")
     for sp_ld, s in samples.items():
         log(f"healthy {sp_ld[0] / RPM_TO_RAD_S:g} rpm, {sp_ld[1]:g} N*m: {len(s)} steady windows")
-    for d, s in by_depth.items():
-        log(f"crack {d:g}: {len(s)} windows")
+    for pt, by_depth in ladders.items():
+        for d, s in by_depth.items():
+            log(f"crack {d:g} at {pt[0]:g} rpm, {pt[1]:g} N*m: {len(s)} windows")
     try:
-        return write_tables(Path(out_dir), samples, units, by_depth, next(iter(points)), seeds,
-                            float(next(iter(durations))), log)
+        return write_tables(Path(out_dir), samples, units, ladders, seeds, float(next(iter(durations))), log)
     except ValueError as exc:
-        raise StudyError(f"design {healthy!r}: {exc}") from None
+        raise StudyError(f"baseline study (designs {healthy!r}, {crack!r}): {exc}") from None
