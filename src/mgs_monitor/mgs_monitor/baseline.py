@@ -458,19 +458,23 @@ class RelativeCrackCalibration:
     (the reference the diagnosis scores it against) is c = x − μ [dB] for an indicator in
     dB (``kind`` "db") and c = ln(x / μ) [1] otherwise (``kind`` "log_ratio"; x, μ > 0).
     On a ladder at operating point (speed_i, load_j) the change of the depth-mean values
-    is c_ij(d_k) (0 at d_0 = 0, the healthy runs at that point); at a query point the curve
-    c(d) is the bilinear interpolation of the c_ij (in log speed and load, clamped to the
-    ladder grid's edges) and the estimate is its monotone (PCHIP) inverse at the window's c,
-    clamped to the calibrated depths.
+    is c_ij(d_k) (0 at d_0 = 0, the healthy runs at that point), made monotone in depth
+    (:meth:`from_ladders`); at a query point the curve c(d) and the healthy spread σ (in
+    the change's unit) are the bilinear interpolation of the ladder points' (in log speed
+    and load, clamped to the ladder grid's edges), and the estimate is the curve's
+    monotone (PCHIP) inverse at the window's c, clamped to the calibrated depths, provided
+    the curve's total change exceeds ``min_sigma`` σ there: where the crack changes the
+    indicator by less than its healthy scatter the indicator gives no estimate (NaN).
 
     Assumed: the change a crack makes varies smoothly over the operating envelope, so a
-    ladder grid 2-3 times coarser than the healthy table's holds it; each indicator is kept
-    only where its curve is strictly monotone in depth at every ladder point (the same
-    direction everywhere: :meth:`from_ladders`), so every interpolated curve is monotone
-    too.  Invalid: outside the healthy table (no μ: no estimate); beyond the ladder grid
-    (clamped: the edge ladders' curves are used, e.g. below its lowest load); for depths
-    past the ladder's deepest (the estimate saturates there); on another gearbox or
-    sensor chain (the twin's own calibration).
+    ladder grid 2-3 times coarser than the healthy table's holds it; an indicator is kept
+    only when its change has the same direction at every ladder point (so every
+    interpolated curve is monotone).  Invalid: outside the healthy table (no μ: no
+    estimate); beyond the ladder grid (clamped: the edge ladders' curves are used, e.g.
+    below its lowest load); between depths where the ladder's change is flat (the
+    estimate is spread linearly over them: a 25 % crack whose change is below a window's
+    scatter reads anywhere in 0-0.25); past the ladder's deepest depth (the estimate
+    saturates there); on another gearbox or sensor chain (the twin's own calibration).
 
     Parameters
     ----------
@@ -478,7 +482,9 @@ class RelativeCrackCalibration:
     speeds : (S,) increasing ladder speeds [rad/s] (> 0); loads : (L,) increasing loads [N*m];
     depths : (K,) increasing depth ratios [1], the first 0;
     changes : (S, L, K) change c at each ladder point and depth [dB or 1], strictly
-        monotone in depth at every point, all in the same direction.
+        monotone in depth at every point, all in the same direction;
+    sigma : (S, L) healthy spread of the indicator at each ladder point in the change's
+        unit (None: 0, every curve informative); min_sigma : [1] (class docstring).
     """
 
     #: the monitor passes the reference mean and the operating point (:meth:`estimate_at`)
@@ -486,12 +492,13 @@ class RelativeCrackCalibration:
     KINDS = ("db", "log_ratio")
 
     def __init__(self, indicator: str, kind: str, speeds: Sequence[float], loads: Sequence[float],
-                 depths: Sequence[float], changes) -> None:
+                 depths: Sequence[float], changes, sigma=None, min_sigma: float = 3.0) -> None:
         self.indicator, self.kind = indicator, kind
         self.speeds = np.asarray(speeds, dtype=float)
         self.loads = np.asarray(loads, dtype=float)
         self.depths = np.asarray(depths, dtype=float)
         self.changes = np.asarray(changes, dtype=float)
+        self.min_sigma = float(min_sigma)
         where = f"RelativeCrackCalibration({indicator})"
         if kind not in self.KINDS:
             raise ValueError(f"{where}: kind = {kind!r}, must be one of {self.KINDS}")
@@ -504,6 +511,9 @@ class RelativeCrackCalibration:
         shape = (self.speeds.size, self.loads.size, self.depths.size)
         if self.changes.shape != shape or not np.all(np.isfinite(self.changes)):
             raise ValueError(f"{where}: changes must be finite of shape {shape}, got {self.changes.shape}")
+        self.sigma = (np.zeros(shape[:2]) if sigma is None else np.asarray(sigma, dtype=float))
+        if self.sigma.shape != shape[:2] or not np.all(self.sigma >= 0):
+            raise ValueError(f"{where}: sigma must be >= 0 of shape {shape[:2]}")
         dc = np.diff(self.changes, axis=2)
         if not (np.all(dc > 0) or np.all(dc < 0)):
             raise ValueError(f"{where}: changes must be strictly monotone in depth at every ladder point, "
@@ -527,21 +537,28 @@ class RelativeCrackCalibration:
         i = int(min(np.searchsorted(ax, xc, side="right") - 1, ax.size - 2))
         return i, i + 1, float((xc - ax[i]) / (ax[i + 1] - ax[i]))
 
+    def _blend(self, arr: np.ndarray, speed: float, load: float):
+        i0, i1, wi = self._w(np.log(self.speeds), math.log(max(speed, 1e-300)))
+        j0, j1, wj = self._w(self.loads, load)
+        return ((1 - wi) * ((1 - wj) * arr[i0, j0] + wj * arr[i0, j1])
+                + wi * ((1 - wj) * arr[i1, j0] + wj * arr[i1, j1]))
+
     def curve(self, speed: float, load: float) -> np.ndarray:
         """(K,) change against depth at (speed [rad/s], load [N*m]): bilinear in log speed and
         load over the ladder points, clamped to their range."""
-        i0, i1, wi = self._w(np.log(self.speeds), math.log(max(speed, 1e-300)))
-        j0, j1, wj = self._w(self.loads, load)
-        c = self.changes
-        return ((1 - wi) * ((1 - wj) * c[i0, j0] + wj * c[i0, j1])
-                + wi * ((1 - wj) * c[i1, j0] + wj * c[i1, j1]))
+        return self._blend(self.changes, speed, load)
+
+    def informative(self, speed: float, load: float) -> bool:
+        """True when the curve's total change at the point exceeds ``min_sigma`` healthy spreads."""
+        return abs(float(self.curve(speed, load)[-1])) > self.min_sigma * float(self._blend(self.sigma, speed, load))
 
     def estimate_at(self, value: float, mean: float, speed: float, load: float) -> float:
         """Crack depth ratio [1] of a window's ``value`` against the healthy ``mean`` at its
-        operating point (speed [rad/s], load [N*m]); NaN when the change is undefined."""
+        operating point (speed [rad/s], load [N*m]); NaN when the change is undefined or the
+        indicator is not informative there (:meth:`informative`)."""
         from scipy.interpolate import PchipInterpolator
         c = self.change(value, mean)
-        if not math.isfinite(c):
+        if not math.isfinite(c) or not self.informative(speed, load):
             return float("nan")
         cv = self.curve(speed, load)
         order = np.argsort(cv)
@@ -550,18 +567,19 @@ class RelativeCrackCalibration:
 
     @classmethod
     def from_ladders(cls, indicator: str, kind: str, speeds: Sequence[float], loads: Sequence[float],
-                     depths: Sequence[float], values, healthy_sigma, min_sigma: float = 3.0,
-                     min_step: float = 0.05) -> Optional["RelativeCrackCalibration"]:
+                     depths: Sequence[float], values, healthy_sigma, min_sigma: float = 3.0
+                     ) -> Optional["RelativeCrackCalibration"]:
         """The calibration from depth-mean values at every ladder point, or None when the
         indicator does not qualify.
 
         values : (S, L, K) depth-mean indicator values, depth 0 the healthy mean at the point;
         healthy_sigma : (S, L) healthy spread at each point, in the change's unit (dB, or the
-        relative spread σ/μ for "log_ratio").  Kept when, at every ladder point, the changes
-        are strictly monotone in depth in one common direction, each step at least
-        ``min_step`` of the point's total change per step, and the total change exceeds
-        ``min_sigma`` healthy spreads (a curve through changes buried in the noise only adds
-        noise to the estimate).
+        relative spread σ/μ for "log_ratio").  At each point the changes are fitted monotone
+        in the direction of the total change (pool-adjacent-violators) and a pooled run of
+        depths is made strictly monotone by a ramp of 1e-6 of the total change per step.
+        Kept when the total change has the same direction at every ladder point and exceeds
+        ``min_sigma`` healthy spreads at one of them at least (elsewhere
+        :meth:`informative` decides per query).
         """
         v = np.asarray(values, dtype=float)
         if kind == "log_ratio":
@@ -574,19 +592,70 @@ class RelativeCrackCalibration:
             ch = v - v[:, :, :1]
         sig = np.asarray(healthy_sigma, dtype=float)
         total = ch[:, :, -1]
-        sign = np.sign(total)
-        if not (np.all(sign > 0) or np.all(sign < 0)):
+        sign = float(np.sign(total.flat[0]))
+        if sign == 0 or not np.all(np.sign(total) == sign):
             return None
-        steps = np.diff(ch, axis=2) * sign[:, :, None]
-        per_step = np.abs(total)[:, :, None] / steps.shape[2]
-        if np.any(steps <= min_step * per_step) or np.any(np.abs(total) <= min_sigma * sig):
+        if not np.any(np.abs(total) > min_sigma * sig):
             return None
-        return cls(indicator, kind, speeds, loads, depths, ch)
+        k = np.arange(ch.shape[2])
+        w = np.ones(ch.shape[2])
+        for i in range(ch.shape[0]):
+            for j in range(ch.shape[1]):
+                fit = sign * _pava_increasing(sign * ch[i, j], w)
+                ch[i, j] = fit + sign * 1e-6 * abs(total[i, j]) * k
+        return cls(indicator, kind, speeds, loads, depths, ch, sig, min_sigma)
 
     def to_json(self) -> dict:
-        return {"indicator": self.indicator, "kind": self.kind, "changes": self.changes.tolist()}
+        return {"indicator": self.indicator, "kind": self.kind, "changes": self.changes.tolist(),
+                "sigma": self.sigma.tolist(), "min_sigma": self.min_sigma}
 
     @classmethod
     def from_json(cls, doc: Mapping, speeds: Sequence[float], loads: Sequence[float],
                   depths: Sequence[float]) -> "RelativeCrackCalibration":
-        return cls(doc["indicator"], doc["kind"], speeds, loads, depths, doc["changes"])
+        return cls(doc["indicator"], doc["kind"], speeds, loads, depths, doc["changes"], doc.get("sigma"),
+                   doc.get("min_sigma", 3.0))
+
+
+#: Depth grid of :func:`estimate_relative` [1]: steps of 0.005.
+_DEPTH_STEP = 0.005
+
+
+def estimate_relative(calibrations: Sequence[RelativeCrackCalibration], values: Mapping[str, float],
+                      reference: Optional[Mapping[str, Tuple[float, float]]], speed: float,
+                      load: float) -> Optional[float]:
+    """One window's crack depth ratio [1] from all its relative calibrations at once, or None.
+
+    The depth d that minimises Σ_k |c_k − f_k(d)| / σ_k over the calibrations k
+    informative at the operating point (speed [rad/s], load [N*m]; :meth:`~RelativeCrackCalibration.informative`)
+    whose indicator the window has and the ``reference`` (name -> (mean, spread)) holds:
+    c_k the window's change against the reference mean, f_k the interpolated ladder curve
+    (monotone PCHIP in depth), σ_k its healthy spread there; searched on a grid of
+    ``_DEPTH_STEP`` over the calibrated depths.  The least-absolute-deviations fit
+    (Laplace errors; a median-like estimate, robust to one indicator gone astray) uses
+    every indicator for what it tells: one flat between 0 and 25 % (the residual-kurtosis
+    family) constrains the deeper cracks only, instead of pulling a median of
+    per-indicator inverses to 0.  Indicators of one family (e.g. ``vib.sb_db_mesh3`` and
+    ``vib.sbfam_s1_h3_pinion``) are not independent: they count once each.  None when no
+    calibration is informative or no reference is given.
+    """
+    from scipy.interpolate import PchipInterpolator
+    if not reference:
+        return None
+    terms = []
+    for c in calibrations:
+        name = c.indicator
+        if name not in values or name not in reference:
+            continue
+        ch = c.change(values[name], reference[name][0])
+        if not math.isfinite(ch) or not c.informative(speed, load):
+            continue
+        sig = max(float(c._blend(c.sigma, speed, load)), 1e-12)
+        terms.append((ch, c.curve(speed, load), sig, c.depths))
+    if not terms:
+        return None
+    depths = terms[0][3]
+    grid = np.arange(depths[0], depths[-1] + 0.5 * _DEPTH_STEP, _DEPTH_STEP)
+    cost = np.zeros(grid.size)
+    for ch, cv, sig, d in terms:
+        cost += np.abs(ch - PchipInterpolator(d, cv)(np.clip(grid, d[0], d[-1]))) / sig
+    return float(grid[int(np.argmin(cost))])

@@ -94,7 +94,7 @@ import numpy as np
 
 from . import indicators as ind
 from ._params import param, validate_ranges
-from .baseline import Baseline, BaselineTable, CrackCalibration
+from .baseline import Baseline, BaselineTable, CrackCalibration, estimate_relative
 from .diagnosis import SUBSYSTEMS, Diagnosis, diagnose
 from .mcsa import current_lines, iq_lines
 from .signals import amplitude_spectrum, difference_signal, hermite_crossing, hermite_eval, \
@@ -261,7 +261,8 @@ class ConditionMonitor:
         gearbox cracked from the start would otherwise be learned as healthy).
     calibrations : crack calibration curves (baseline.CrackCalibration, or
         baseline.RelativeCrackCalibration against the reference at the window's
-        operating point); the crack estimate is their median.
+        operating point); the crack estimate is the median of the absolute ones'
+        estimates, or the joint fit of the relative ones (baseline.estimate_relative).
     """
 
     def __init__(self, params: MonitorParams, baseline: Optional[BaselineTable] = None,
@@ -564,10 +565,13 @@ class ConditionMonitor:
                                                   vib_ok and (cur_ok or not p.require_current))
         crack = None
         if (vib_ok or cur_ok) and not transient:
-            est = [self._estimate(c, vals, reference, speed, load) for c in self.calibrations
-                   if c.indicator in vals]
-            est = [e for e in est if math.isfinite(e)]
-            crack = float(np.median(est)) if est else None
+            rel = [c for c in self.calibrations if getattr(c, "relative", False)]
+            if rel:      # relative to the reference at this point: one joint fit (baseline.estimate_relative)
+                crack = estimate_relative(rel, vals, reference, speed, load)
+            else:
+                est = [c.estimate(vals[c.indicator]) for c in self.calibrations if c.indicator in vals]
+                est = [e for e in est if math.isfinite(e)]
+                crack = float(np.median(est)) if est else None
         if "vibration" in unavailable:
             notes.append("vibration: " + unavailable["vibration"])
         if "current" in unavailable:
@@ -588,16 +592,6 @@ class ConditionMonitor:
         spectra, self._spectra = self._spectra, None
         return WindowResult(t_s_ns, t_e_ns, vals, units, diag, dict(self.counters), valid,
                             spectra if vib_ok else None)
-
-    @staticmethod
-    def _estimate(c, vals: Dict[str, float], reference, speed: float, load: float) -> float:
-        # a calibration relative to the healthy reference (baseline.RelativeCrackCalibration)
-        # needs the reference mean at this operating point: none (outside it) -> no estimate
-        if getattr(c, "relative", False):
-            if not reference or c.indicator not in reference:
-                return float("nan")
-            return c.estimate_at(vals[c.indicator], reference[c.indicator][0], speed, load)
-        return c.estimate(vals[c.indicator])
 
     def _reference(self, speed: float, load: float, vals: Dict[str, float], complete: bool):
         # a reference source with its own coverage and spread (BaselineTable.reference, the

@@ -87,22 +87,29 @@ def test_relative_calibration_interpolates_the_ladder_curves_and_inverts_them():
     assert db.estimate_at(-37.0, -40.0, 99.0, 1.0) == pytest.approx(0.25, abs=0.02)
 
 
-def test_relative_calibration_from_ladders_keeps_only_indicators_monotone_everywhere():
+def test_relative_calibration_from_ladders_fits_monotone_and_keeps_one_direction():
     speeds, loads, depths = [30.0, 150.0], [2.0, 8.0], [0.0, 0.25, 0.5, 0.75]
     v = np.array([[[1.0, 1.2, 1.5, 2.0]] * 2] * 2)
     sig = np.full((2, 2), 0.05)
     c = RelativeCrackCalibration.from_ladders("x", "log_ratio", speeds, loads, depths, v, sig)
-    assert c is not None and c.changes[0, 0] == pytest.approx(np.log(v[0, 0] / v[0, 0, 0]))
-    bad = v.copy()
-    bad[1, 1] = [1.0, 1.3, 1.25, 2.0]          # not monotone at one ladder point
-    assert RelativeCrackCalibration.from_ladders("x", "log_ratio", speeds, loads, depths, bad, sig) is None
+    assert c is not None and c.changes[0, 0] == pytest.approx(np.log(v[0, 0] / v[0, 0, 0]), abs=1e-5)
+    bumpy = v.copy()
+    bumpy[1, 1] = [1.0, 1.3, 1.25, 2.0]        # not monotone at one ladder point: pooled there
+    c = RelativeCrackCalibration.from_ladders("x", "log_ratio", speeds, loads, depths, bumpy, sig)
+    pooled = 0.5 * (np.log(1.3) + np.log(1.25))
+    assert c.changes[1, 1, 1] == pytest.approx(pooled, abs=1e-5) and c.changes[1, 1, 2] > c.changes[1, 1, 1]
     flip = v.copy()
-    flip[0, 1] = [1.0, 0.9, 0.8, 0.7]          # the other direction at one point
+    flip[0, 1] = [1.0, 0.9, 0.8, 0.7]          # the other direction at one point: not calibrated
     assert RelativeCrackCalibration.from_ladders("x", "log_ratio", speeds, loads, depths, flip, sig) is None
-    # a total change within 3 healthy spreads at one point: not calibrated
+    # within 3 healthy spreads at every point: not calibrated; at one point only: no estimate there
+    assert RelativeCrackCalibration.from_ladders("x", "log_ratio", speeds, loads, depths, v,
+                                                 np.full((2, 2), 0.3)) is None
     noisy = sig.copy()
     noisy[0, 0] = 0.3
-    assert RelativeCrackCalibration.from_ladders("x", "log_ratio", speeds, loads, depths, v, noisy) is None
+    c = RelativeCrackCalibration.from_ladders("x", "log_ratio", speeds, loads, depths, v, noisy)
+    assert not c.informative(30.0, 2.0) and c.informative(150.0, 8.0)
+    assert math.isnan(c.estimate_at(1.5, 1.0, 30.0, 2.0))
+    assert c.estimate_at(1.5, 1.0, 150.0, 8.0) == pytest.approx(0.5, abs=1e-4)
     with pytest.raises(ValueError, match="monotone"):
         RelativeCrackCalibration("x", "db", [30.0], [5.0], [0.0, 0.5, 0.75], [[[0.0, 1.0, 0.5]]])
     with pytest.raises(ValueError, match="kind"):

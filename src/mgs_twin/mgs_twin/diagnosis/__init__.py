@@ -14,4 +14,6 @@
   every window scored against the one that covers it, the report.
 * :mod:`.live_reference` — the live twin's own recent steady windows as the
   reference of the rig's monitor in ``mgs live``.
+* :mod:`.heldout` — the shipped diagnosis on held-out operating points (a seeded
+  Latin hypercube over the envelope): false alarms, detection, crack estimate.
 """

@@ -199,10 +199,11 @@ def write_tables(out_dir: Path, samples: Dict[Tuple[float, float], List[Dict[str
     depth-mean of every indicator, its change against the healthy mean there
     (``RelativeCrackCalibration``: dB for indicators in dB, else the log ratio), and the
     healthy spread in the same unit with the diagnosis' floors (MonitorParams
-    spread_floor_db, spread_floor_rel); kept are the indicators whose change is strictly
-    monotone at every ladder point in one direction, each step at least 5 % of the
-    point's total change per step, the total more than ``CAL_MIN_SIGMA`` healthy
-    spreads at every point (``RelativeCrackCalibration.from_ladders``).
+    spread_floor_db, spread_floor_rel); kept are the indicators whose total change has one
+    direction at every ladder point and exceeds ``CAL_MIN_SIGMA`` healthy spreads at one
+    of them at least; at a window's operating point an indicator estimates only where its
+    interpolated change exceeds ``CAL_MIN_SIGMA`` interpolated spreads
+    (``RelativeCrackCalibration.from_ladders``, ``.informative``).
 
     Raises ValueError naming what is wrong: a missing grid point, ladder points that are
     not a full grid, differing depths, depth 0 missing off the healthy grid.
@@ -266,5 +267,5 @@ def write_tables(out_dir: Path, samples: Dict[Tuple[float, float], List[Dict[str
                                            "loads_nm": l_nm, "depths": list(map(float, depths))},
                                 "seeds": list(seeds), "duration_s": duration_s,
                                 "calibrations": cals}, indent=1))
-    log(f"wrote {out_dir / BASELINE_FILE} and {path} ({len(cals)} indicators monotone at every ladder point)")
+    log(f"wrote {out_dir / BASELINE_FILE} and {path} ({len(cals)} indicators calibrated: one direction at every ladder point)")
     return out_dir / BASELINE_FILE, path

@@ -57,7 +57,8 @@ def draw_heldout(n: int, seed: int, rpm: Tuple[float, float] = ENVELOPE_RPM,
     from scipy.stats import qmc
     u = qmc.LatinHypercube(d=2, rng=np.random.default_rng(seed)).random(n)
     lo, hi = math.log(rpm[0]), math.log(rpm[1])
-    return [(round(math.exp(lo + a * (hi - lo)), 1), round(nm[0] + b * (nm[1] - nm[0]), 2)) for a, b in u]
+    return [(round(math.exp(lo + float(a) * (hi - lo)), 1), round(nm[0] + float(b) * (nm[1] - nm[0]), 2))
+            for a, b in u]
 
 
 def run_duration(rpm: float, windows: int, settle_s: float = 1.0) -> float:
