@@ -114,3 +114,29 @@ def test_relative_calibration_from_ladders_fits_monotone_and_keeps_one_direction
         RelativeCrackCalibration("x", "db", [30.0], [5.0], [0.0, 0.5, 0.75], [[[0.0, 1.0, 0.5]]])
     with pytest.raises(ValueError, match="kind"):
         RelativeCrackCalibration("x", "ratio", [30.0], [5.0], [0.0, 0.5], [[[0.0, 1.0]]])
+
+
+def test_joint_estimate_uses_every_informative_indicator_for_what_it_tells():
+    from mgs_monitor.baseline import estimate_relative
+    speeds, loads, depths = [30.0, 150.0], [2.0, 8.0], [0.0, 0.25, 0.5, 0.75]
+    sig = np.full((2, 2), 0.05)
+    # "a": rises from 0 on; "b": flat to 25 % (the residual-kurtosis kind), steep after
+    a = RelativeCrackCalibration("a", "log_ratio", speeds, loads, depths,
+                                 np.broadcast_to([0.0, 0.2, 0.4, 0.6], (2, 2, 4)), sig)
+    b = RelativeCrackCalibration("b", "log_ratio", speeds, loads, depths,
+                                 np.broadcast_to([0.0, 1e-4, 0.5, 1.5], (2, 2, 4)), sig)
+    ref = {"a": (1.0, 0.05), "b": (1.0, 0.05)}
+    from scipy.interpolate import PchipInterpolator
+    fa, fb = PchipInterpolator(depths, a.changes[0, 0]), PchipInterpolator(depths, b.changes[0, 0])
+    at = lambda da, db_: {"a": math.exp(float(fa(da))), "b": math.exp(float(fb(db_)))}   # noqa: E731
+    # a 25 % crack: "a" says 0.25, "b" is flat there and says nothing against it
+    assert estimate_relative([a, b], at(0.25, 0.25), ref, 60.0, 4.0) == pytest.approx(0.25, abs=0.02)
+    # agreeing indicators: the depth; disagreeing ones: between them
+    assert estimate_relative([a, b], at(0.6, 0.6), ref, 60.0, 4.0) == pytest.approx(0.6, abs=0.01)
+    e = estimate_relative([a, b], at(0.4, 0.6), ref, 60.0, 4.0)
+    assert 0.4 - 1e-9 <= e <= 0.6 + 1e-9
+    # no reference (outside the table) or no informative indicator: no estimate
+    assert estimate_relative([a, b], at(0.5, 0.5), None, 60.0, 4.0) is None
+    quiet = RelativeCrackCalibration("a", "log_ratio", speeds, loads, depths,
+                                     np.broadcast_to([0.0, 0.01, 0.02, 0.03], (2, 2, 4)), sig)
+    assert estimate_relative([quiet], at(0.5, 0.5), ref, 60.0, 4.0) is None
