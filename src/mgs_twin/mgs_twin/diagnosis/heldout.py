@@ -40,6 +40,13 @@ import numpy as np
 #: its backlash, a regime the monitor's indicators are not made for).
 ENVELOPE_RPM = (300.0, 1500.0)
 ENVELOPE_NM = (0.5, 10.0)
+#: Where a 50 % crack is detected (measured, not assumed: ``bench/diagnosis_heldout.py``,
+#: 24 points seed 2026, docs/design.md "The diagnosis off the grid"): brake torque from
+#: 4 N*m and speed from 380 rpm, 13 of 14 held-out points there; below ~3.5 N*m the crack's
+#: sideband and residual changes stay within the healthy table's spread (1 of 8 points),
+#: below ~360 rpm too (two 4-revolution windows per 3 s run: a wide healthy spread).
+DETECT_RPM = (380.0, 1500.0)
+DETECT_NM = (4.0, 10.0)
 #: First noise seed of the held-out runs (the baseline study uses 0, 1, 2).
 HELDOUT_SEED0 = 101
 GEAR = "gear mesh"

@@ -1,0 +1,59 @@
+"""The shipped diagnosis (what ``mgs run`` diagnoses) off the grid it was built on.
+
+Operating points of seeded Latin hypercubes (mgs_twin.diagnosis.heldout), none a point of
+the shipped table or of its crack ladders, noise seeds from 101 (the baseline study uses
+0-2), 4 steady windows after 1 s of start-up, fed from t = 0 as ``mgs run``:
+
+* healthy at 3 points over the whole envelope (300-1500 rpm x 0.5-10 N*m): never ERROR;
+* 50 % and 75 % cracks at 3 points where the held-out bench measured a 50 % crack
+  detectable (``heldout.DETECT_RPM`` x ``DETECT_NM``: 380-1500 rpm, 4-10 N*m; below
+  ~3.5 N*m it is not, docs/design.md "The diagnosis off the grid"): gear mesh WARN or
+  ERROR, crack estimate within ``TOLERANCE``.
+
+``bench/diagnosis_heldout.py`` measures the rates on 24 points.
+"""
+from __future__ import annotations
+
+import pytest
+
+from mgs_twin.diagnosis.baselines import GRID_NM, GRID_RPM
+from mgs_twin.diagnosis.heldout import ALARM, DETECT_NM, DETECT_RPM, draw_heldout, run_heldout
+
+#: The estimate's tolerance [depth ratio]: one rung of the calibration ladder (0.25). The
+#: bench's mean |error| is 0.11 (50 %) and 0.09 (75 %); between the ladder speeds a 75 %
+#: crack reads up to 0.23 low (the response peaks near the 600 rpm ladder and is
+#: interpolated from it), 0.33 at 9.95 N*m (past the top ladder's 8.75 N*m, clamped).
+TOLERANCE = 0.25
+
+
+def _off_grid(pts):
+    for rpm, load in pts:
+        assert min(abs(rpm - g) for g in GRID_RPM) > 5.0 or min(abs(load - g) for g in GRID_NM) > 0.05
+    return pts
+
+
+@pytest.fixture(scope="module")
+def healthy():
+    return run_heldout(_off_grid(draw_heldout(3, seed=7)), (0.0,), windows=4, log=lambda s: None)
+
+
+@pytest.fixture(scope="module")
+def cracked():
+    pts = _off_grid(draw_heldout(3, seed=8, rpm=DETECT_RPM, nm=DETECT_NM))
+    return run_heldout(pts, (0.5, 0.75), windows=4, log=lambda s: None)
+
+
+def test_healthy_off_the_grid_is_never_error(healthy):
+    assert len(healthy) == 3
+    for r in healthy:
+        assert len(r.levels) >= 3, (r.rpm, r.load, r.levels)
+        assert "ERROR" not in r.levels, (r.rpm, r.load, r.levels)
+
+
+@pytest.mark.parametrize("depth", [0.5, 0.75])
+def test_cracks_off_the_grid_are_detected_and_estimated(cracked, depth):
+    runs = [r for r in cracked if r.crack == depth]
+    assert len(runs) == 3
+    for r in runs:
+        assert len(r.levels) >= 3 and r.verdict in ALARM, (r.rpm, r.load, r.levels)
+        assert r.estimate is not None and abs(r.estimate - depth) <= TOLERANCE, (r.rpm, r.load, r.estimates)
