@@ -94,7 +94,7 @@ import numpy as np
 
 from . import indicators as ind
 from ._params import param, validate_ranges
-from .baseline import Baseline, BaselineTable, CrackCalibration
+from .baseline import Baseline, BaselineTable, CrackCalibration, estimate_relative
 from .diagnosis import SUBSYSTEMS, Diagnosis, diagnose
 from .mcsa import current_lines, iq_lines
 from .signals import amplitude_spectrum, difference_signal, hermite_crossing, hermite_eval, \
@@ -259,7 +259,10 @@ class ConditionMonitor:
     learn_baseline_windows : N > 0 opts in to learning the baseline from the
         first N evaluated windows instead (only with ``baseline=None``: a
         gearbox cracked from the start would otherwise be learned as healthy).
-    calibrations : crack calibration curves; the crack estimate is their median.
+    calibrations : crack calibration curves (baseline.CrackCalibration, or
+        baseline.RelativeCrackCalibration against the reference at the window's
+        operating point); the crack estimate is the median of the absolute ones'
+        estimates, or the joint fit of the relative ones (baseline.estimate_relative).
     """
 
     def __init__(self, params: MonitorParams, baseline: Optional[BaselineTable] = None,
@@ -562,9 +565,13 @@ class ConditionMonitor:
                                                   vib_ok and (cur_ok or not p.require_current))
         crack = None
         if (vib_ok or cur_ok) and not transient:
-            est = [c.estimate(vals[c.indicator]) for c in self.calibrations if c.indicator in vals]
-            est = [e for e in est if math.isfinite(e)]
-            crack = float(np.median(est)) if est else None
+            rel = [c for c in self.calibrations if getattr(c, "relative", False)]
+            if rel:      # relative to the reference at this point: one joint fit (baseline.estimate_relative)
+                crack = estimate_relative(rel, vals, reference, speed, load)
+            else:
+                est = [c.estimate(vals[c.indicator]) for c in self.calibrations if c.indicator in vals]
+                est = [e for e in est if math.isfinite(e)]
+                crack = float(np.median(est)) if est else None
         if "vibration" in unavailable:
             notes.append("vibration: " + unavailable["vibration"])
         if "current" in unavailable:
