@@ -129,8 +129,8 @@ def test_runs_are_identical_and_equal_the_same_law_in_process(mgs_twin):
 
 def test_a_5_ms_timer_node_at_the_1_ms_exchange_is_waited_for_every_fifth_step(mgs_twin):
     """OrdinaryNode(period_steps=5): the twin waits for the node only at t = 5, 10, ... ms and
-    holds its command in between; the run follows the same law computed every fifth step in
-    process (within 1 % under load: see the comment at the end)."""
+    holds its command in between; the run is byte-equal to the same law computed every fifth
+    step in process."""
     decl = OrdinaryNode(node="pi_speed_controller", period_steps=5)
     twin = mgs_twin("default", replace={"controller": decl}, ports=("drivetrain", "command"), duration_s=0.8,
                     record=False)
@@ -152,10 +152,6 @@ def test_a_5_ms_timer_node_at_the_1_ms_exchange_is_waited_for_every_fifth_step(m
     ref.run_until(0.6)
     ref.set_speed(1200.0)
     ref.run_until(0.8)
-    # NOT byte-equal under load (a known defect, issue 13): the node's 5 ms timer can fire on an
-    # input of an earlier step (the input topics and /clock race when the twin does not wait
-    # between the node's steps). Measured at load ~4: speed up to 2.3 rpm, command up to 1.9 A
-    # from the same law in process; byte-equal when the machine is idle. Stated tolerance: the
-    # speed within 1 % of the in-process law's over the whole run.
-    a, b = twin.collect("drivetrain", 0.0, 0.8), ref.collect("drivetrain", 0.0, 0.8)
-    assert np.abs(a["motor_speed"] - b["motor_speed"]).max() < 0.01 * np.abs(b["motor_speed"]).max()
+    # byte-equal, under load too: the inputs of the node's step reach it before /clock leaves its
+    # previous step (docs/external-nodes.md, "A node slower than the exchange")
+    assert digest(twin) == digest(ref)

@@ -150,6 +150,9 @@ def test_bad_declarations_are_refused(mgs_twin):
         mgs_twin("default", replace={"controller": OrdinaryNode(period_steps=0)})
     with pytest.raises(HarnessError, match=r"period_steps=5 needs trigger='timer'"):
         mgs_twin("default", replace={"controller": OrdinaryNode(period_steps=5, trigger="message")})
+    with pytest.raises(HarnessError, match=r"ordinary nodes \['controller', 'motor'\] declare different "
+                                           r"period_steps \{'controller': 5, 'motor': 1\}"):
+        mgs_twin("default", replace={"controller": OrdinaryNode(period_steps=5), "motor": OrdinaryNode()})
     with pytest.raises(HarnessError, match="cannot be mixed"):
         mgs_twin("default", replace={"controller": "ordinary", "motor": "external"})
 

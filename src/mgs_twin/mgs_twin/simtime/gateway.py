@@ -62,7 +62,7 @@ from mgs_twin.wire.conversions import PORTS
 from mgs_twin.lockstep.protocol import LocalBus, ParticipantNode, data_qos, steady_clock
 from ..scenario import SCENARIO_PORTS
 from mgs_twin.lockstep.schedule import OperatingSchedule, ParticipantCore
-from .spec import OPERATING_POINT_TOPICS, REPLY, OrdinaryNode, SimTimeError
+from .spec import OPERATING_POINT_TOPICS, REPLY, OrdinaryNode, SimTimeError, check_together
 
 #: /clock: reliable writer (matches rclpy's best-effort, depth-1 reader and a recorder's reliable one).
 CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE,
@@ -206,13 +206,7 @@ class SimTimeGateway(Node):
         self._after_clock = [p for p in self.gated_ports if p not in timer_ports]
         # a node with period_steps N gets its inputs at its steps only: rclpy takes one message per
         # subscription and wait, so inputs of the steps between would still be queued when its timer fires
-        self._port_period: Dict[str, int] = {}
-        for p in self.gated_ports:
-            periods = {n: d.period_steps for n, d in self.decls.items() if p in d.inputs}
-            if len(set(periods.values())) > 1:
-                raise SimTimeError(f"ordinary nodes {sorted(periods)} read {PORTS[p].topic} with different "
-                                   f"period_steps {periods}: nodes that share an input topic share their period")
-            self._port_period[p] = next(iter(periods.values()))
+        self.period_steps = check_together(self.decls)
         self._subs = {}
         for name, d in self.decls.items():
             for p in d.outputs:
@@ -238,6 +232,7 @@ class SimTimeGateway(Node):
         initial = bridge.core.model.initial_outputs(None)
         self._last[bridge.core.name] = dict(initial)
         bridge.core.offer(REPLY, 0, initial)
+        self._hold(bridge.core.name, 0)
 
     def topic(self, port: str) -> str:
         return f"{self._ns}/{PORTS[port].topic}"
@@ -284,26 +279,58 @@ class SimTimeGateway(Node):
 
     # -- stepping ----------------------------------------------------------------------
     def try_release(self) -> None:
-        """Release the next step when every bridge is there, holds its inputs and may step."""
+        """Release the next steps when every bridge is there, holds its inputs and may step.
+
+        With the nodes' period N (``period_steps``) the steps k+1 .. K up to the nodes' next
+        step K = jN go out at once, once the twin has computed the inputs of step K (the
+        bridges hold the nodes' last outputs over the steps between, offered when the answer
+        of the previous step arrived): the inputs stamped t_K first, then ``/clock`` = t_{k+1},
+        ..., t_K.  No ``/clock`` sample between the node's steps can then be pending in the
+        node's reader when the inputs of its next step arrive: rclpy's executor takes the
+        timers of a wait before its subscriptions, and a ``/clock`` callback woken by such a
+        sample would take the newest time (depth 1) while the inputs that came after the
+        sample are not in that wait's ready set (the node's timer would fire first, on the
+        inputs of its previous step).  With N = 1, K = k+1.  After the nodes' last step the
+        steps left are released as the bridges reach them.
+        """
         if self.failed or not self.bridges:
             return
         k = self.released_k + 1
         t = k * self.dt_ns
         if t >= self.end_ns:
             return
-        for b in self.bridges.values():
-            c = b.core
-            if not b._started or b._failed or c.t_ns != t or t + c.dt_ns > c.horizon_ns:
-                return
-            for p in c.message_inputs:
-                if p != REPLY and t not in c._pending[p]:
+        per = self.period_steps
+        k_due = -(-k // per) * per              # the nodes' next step (all share the period)
+        t_due = k_due * self.dt_ns
+        if t_due < self.end_ns:
+            for b in self.bridges.values():
+                c = b.core
+                if not b._started or b._failed or c.t_ns != t_due or t_due + c.dt_ns > c.horizon_ns:
                     return
-        self.released_k = k
-        self._got = {n: {} for n in self.decls}
-        self._send(self._before_clock, t)
+                for p in c.message_inputs:
+                    if p != REPLY and t_due not in c._pending[p]:
+                        return
+            last = k_due
+        else:                                   # after the nodes' last step: nobody waits
+            last = self.end_ns // self.dt_ns - 1
+            for b in self.bridges.values():
+                c = b.core
+                if not b._started or b._failed:
+                    return
+                reach = c.t_ns // self.dt_ns
+                if c.t_ns + c.dt_ns > c.horizon_ns:
+                    reach -= 1
+                last = min(last, reach)
+            if last < k:
+                return
+            t_due = last * self.dt_ns
+        self.released_k = last
+        due = t_due < self.end_ns and k_due == last
+        self._got = {m: {} for m in self.decls} if due else {m: dict(self._last[m]) for m in self.decls}
+        self._send(self._before_clock, t_due)
         sched = next(iter(self.bridges.values())).core.schedule
         for p, pub in self._scalar_pubs.items():
-            v = self._scalar_value(p, t, sched)
+            v = self._scalar_value(p, t_due, sched)
             if self._scalar_last.get(p) != v:
                 self._scalar_last[p] = v
                 pub.publish(Float64(data=v))
@@ -315,25 +342,28 @@ class SimTimeGateway(Node):
             for pub in self._scalar_pubs.values():
                 pub.wait_for_all_acked(Duration(seconds=2.0))
             self._first_acked = True
-        self._clock_pub.publish(clock_cdr(t))
-        self._send(self._after_clock, t)
+        for kk in range(k, last + 1):
+            self._clock_pub.publish(clock_cdr(kk * self.dt_ns))
+        self._send(self._after_clock, t_due)
         self._released_at = self._resent_at = time.monotonic()
-        self.steps_released += 1
+        self.steps_released += last - k + 1
         if self.trace is not None:
             self.trace.append(self._released_at)
-        # nodes whose period is several steps: between their steps the bridge holds their last outputs
-        # (last: the next release may follow from inside a bridge's loop, after this one is complete)
-        for name, d in self.decls.items():
-            if not d.due(k):
-                held = self._last[name]
-                self._got[name] = dict(held)
-                bridge = self.bridges[name]
-                try:
-                    bridge.core.offer(REPLY, t, dict(held))
-                except ValueError as exc:
-                    self.fail(name, f"{self.label(name)}: {exc}")
-                    return
-                bridge._run()
+
+    def _hold(self, name: str, k: int) -> bool:
+        """Offer node ``name``'s bridge its last outputs for the steps after its step k up to its
+        next step (zero-order hold, ``period_steps`` > 1); False when that failed."""
+        bridge = self.bridges[name]
+        held = self._last[name]
+        for kk in range(k + 1, k + self.period_steps):
+            if kk * self.dt_ns >= self.end_ns:
+                break
+            try:
+                bridge.core.offer(REPLY, kk * self.dt_ns, dict(held))
+            except ValueError as exc:
+                self.fail(name, f"{self.label(name)}: {exc}")
+                return False
+        return True
 
     def _scalar_value(self, port: str, t: int, sched: OperatingSchedule) -> float:
         for b in self.bridges.values():
@@ -344,7 +374,7 @@ class SimTimeGateway(Node):
     def _send(self, ports: Sequence[str], t: int) -> None:
         k = t // self.dt_ns
         for p in ports:
-            if k % self._port_period[p]:
+            if k % self.period_steps:
                 continue                 # between the steps of the nodes that read it (the next send drops it)
             q = self._held[p]
             while q and q[0][0] < t:
@@ -375,6 +405,8 @@ class SimTimeGateway(Node):
                     bridge.core.offer(REPLY, t, dict(self._got[name]))
                 except ValueError as exc:
                     self.fail(name, f"{self.label(name)}: {exc}")
+                    return
+                if not self._hold(name, k):
                     return
                 bridge._run()
             return

@@ -95,3 +95,20 @@ class OrdinaryNode:
         return k >= 1 and k % self.period_steps == 0
 
 
+
+
+def check_together(decls) -> int:
+    """The period every ordinary node of one twin shares (``decls``: participant name ->
+    :class:`OrdinaryNode`); raises :class:`SimTimeError` naming them when they differ.
+
+    A slower node's inputs of its step must reach it before ``/clock`` leaves its previous
+    step (docs/external-nodes.md), and a faster node's answers over that span are needed to
+    compute them: the two cannot be stepped in one twin deterministically.
+    """
+    periods = {name: d.period_steps for name, d in decls.items()}
+    if len(set(periods.values())) > 1:
+        raise SimTimeError(f"ordinary nodes {sorted(periods)} declare different period_steps {periods}: the "
+                           f"ordinary nodes of one twin share their period (a slower node's inputs must reach "
+                           f"it before /clock leaves its previous step, and the faster node's answers are "
+                           f"needed to compute them); declare one period_steps for all")
+    return next(iter(periods.values()), 1)

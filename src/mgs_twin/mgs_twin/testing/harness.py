@@ -187,6 +187,12 @@ class TwinHandle:
                 else:
                     check_model(r, name)
                     models.append(r)
+            if self.ordinary:
+                from ..simtime.spec import check_together
+                try:
+                    check_together(self.ordinary)
+                except ValueError as exc:
+                    raise HarnessError(str(exc)) from None
             produced = [p for m in models for p in m.outputs]
             if ports is None:
                 self.ports = tuple(p for p in ALL_PORTS if p in produced)
