@@ -269,7 +269,8 @@ class TwinHandle:
         :meth:`env` plus ``env``, and this process's ``sys.path`` ahead of its
         ``PYTHONPATH`` (so it imports what the test imports).  Its stderr goes to
         ``<workdir>/<name>.stderr`` (and its tail into a start-up error) unless
-        ``stderr=`` is given.
+        ``stderr=`` is given.  It gets SIGTERM when the thread that spawned it ends
+        (:mod:`mgs_twin.bringup.deathsig`): a killed test leaves no node behind.
         """
         if name not in self.external and name not in self.ordinary:
             raise HarnessError(f"participant {name!r} is neither external nor an ordinary node here; "
@@ -279,7 +280,8 @@ class TwinHandle:
             log = self.workdir / f"{name}.stderr"
             popen_kw["stderr"] = self._tmp.enter_context(open(log, "wb"))
             self._stderr[name] = log
-        proc = subprocess.Popen(list(args), env=child_env, cwd=os.getcwd() if cwd is None else cwd, **popen_kw)
+        from ..bringup.deathsig import wrap      # dies with this process (a crashed test: no teardown)
+        proc = subprocess.Popen(wrap(args), env=child_env, cwd=os.getcwd() if cwd is None else cwd, **popen_kw)
         self._procs[name] = proc
         return proc
 
@@ -289,7 +291,8 @@ class TwinHandle:
         if name in self._beside or name in self._procs:
             raise HarnessError(f"a process named {name!r} is already started")
         env = self._child_env(popen_kw.pop("env", None))
-        proc = subprocess.Popen(list(args), env=env, **popen_kw)
+        from ..bringup.deathsig import wrap
+        proc = subprocess.Popen(wrap(args), env=env, **popen_kw)
         self._beside[name] = proc
         return proc
 
