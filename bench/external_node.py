@@ -30,11 +30,17 @@ and the node's to CPU 1: left to itself, Linux's scheduler wakes each side
 on the CPU of the side that woke it (wake-affine), so the two processes run
 one after the other on one CPU instead of side by side.
 
+``--census`` adds, for the timer and the subscription example, what rclpy's
+default executor does a step (``bench/node_census.py``: the same node class,
+its wait set counted): waits, the callbacks by entity, the entities in each
+wait set, the node's wall time blocked in the wait and its CPU a step.
+
 Issue 13: >= 1x real time at the 1 ms exchange with one external node.
 """
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import statistics
 import sys
@@ -152,6 +158,34 @@ def twin_run(duration: float, step_us: int, node: str | None, pin: bool = False)
                period_us=1e6 * period, stall_share=stall)
 
 
+def census(duration: float, step_us: int, trigger: str, workdir: Path) -> None:
+    """Print what the default executor of the example node (``trigger``: "timer" or
+    "message") does a step, counted by bench/node_census.py over a run of ``duration``."""
+    out = workdir / f"census_{trigger}.json"
+    h = TwinHandle("default", replace={"controller": OrdinaryNode(node="pi", trigger=trigger)},
+                   duration_s=duration, step_us=step_us, ports=("drivetrain",), record=True)
+    h.spawn("controller", [sys.executable, str(ROOT / "bench" / "node_census.py"), str(out),
+                           *(["--subscriber"] if trigger == "message" else []),
+                           "--ros-args", "-p", "use_sim_time:=true", "-p", f"period:={step_us * 1e-6}"])
+    try:
+        h.step(1)
+        t0 = time.perf_counter()
+        h.run_until(duration)
+        wall = time.perf_counter() - t0
+    finally:
+        h.discard()                       # SIGINT first: the node writes its counts
+    d = json.loads(out.read_text())
+    steps = round(duration / (step_us * 1e-6)) - 1
+    print(f"  census, {trigger}-driven example on rclpy's default executor ({duration / wall:.2f} x real time, "
+          f"load {os.getloadavg()[0]:.1f}; start-up included): {d['waits'] / steps:.2f} waits a step, "
+          f"{1e6 * d['wait_s'] / steps:.0f} us of {1e6 * d['wall_s'] / steps:.0f} us wall blocked in them, "
+          f"process CPU {1e6 * d['cpu_s'] / steps:.0f} us a step", flush=True)
+    for what, n in sorted(d["callbacks"].items(), key=lambda kv: -kv[1]):
+        print(f"      {n / steps:6.3f} a step  {what}")
+    for what, n in d["entities"].items():
+        print(f"      wait set of {what} ({n} waits)")
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--duration", type=float, default=4.0, help="simulated seconds per run")
@@ -161,6 +195,8 @@ def main(argv=None) -> int:
                     help="ordinary nodes to measure (default: all)")
     ap.add_argument("--pin", action="store_true",
                     help="also measure each node with the twin's process pinned to CPU 0 and the node's to CPU 1")
+    ap.add_argument("--census", action="store_true",
+                    help="also count what rclpy's default executor does a step (bench/node_census.py)")
     a = ap.parse_args(argv)
     print(f"default scenario, {a.duration:g} s simulated per run, exchange step {a.step_us} us, "
           f"median of {a.repeat}; {os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.2f} at start")
@@ -196,6 +232,11 @@ def main(argv=None) -> int:
         if a.pin and (os.cpu_count() or 1) >= 2:
             results[n + " pinned"] = [twin_run(a.duration, a.step_us, n, pin=True) for _ in range(a.repeat)]
             row(LABELS[n] + ", pinned", results[n + " pinned"], ref())
+    if a.census:
+        import tempfile
+        with tempfile.TemporaryDirectory() as tmp:
+            for trigger in ("timer", "message"):
+                census(a.duration, a.step_us, trigger, Path(tmp))
     for n in results:
         rtf = statistics.median(x.rtf for x in results[n])
         print(f"  issue 13 (>= 1x at 1 ms, one ordinary node), {n}: {'met' if rtf >= 1.0 else 'NOT met'} "
