@@ -141,3 +141,17 @@ def test_mgs_run_puts_the_twin_under_the_namespace_given_by_ns(tmp_path):
     assert {"/twin_b/controller/command", "/twin_b/motor/state", "/twin_b/gearbox/state", "/clock"} <= topics
     assert not [t for t in topics if t.startswith("/mgs/")] and "/twin_b/gearbox/vibration" not in topics, topics
     assert info(bag).topics["/twin_b/gearbox/state"].message_count == 51
+
+
+@pytest.mark.ros
+def test_mgs_run_records_a_remapped_topic_under_its_remapped_name(tmp_path):
+    """``--ros-args -r /mgs/gearbox/state:=/rig/state``: the bag names the topic as it was on the wire."""
+    from mgs_twin.bag import info
+    from mgs_twin.cli import main
+    bag = tmp_path / "bag"
+    assert main(["run", "--duration", "0.05", "--bag", str(bag),
+                 "--ros-args", "-r", "/mgs/gearbox/state:=/rig/state", "-r", "/clock:=/rig/clock"]) == 0
+    topics = info(bag).topics
+    assert topics["/rig/state"].message_count == 51, sorted(topics)
+    assert "/mgs/gearbox/state" not in topics and "/clock" not in topics and "/rig/clock" in topics, sorted(topics)
+    assert topics["/mgs/controller/command"].message_count == 51

@@ -77,14 +77,14 @@ class RecorderNode(ListenerNode):
         self._topic = {}
         qos = QosProfileSpec.from_rclpy(data_qos(window_steps))
         for p in ports:
-            name = f"{ns}/{PORTS[p].topic}"
+            name = self.resolve_topic_name(f"{ns}/{PORTS[p].topic}")     # as remapped (--ros-args -r)
             if chosen is not None and name not in chosen:
                 continue
             self._topic[p] = name
             self.writer.add_topic(name, type_name(PORTS[p].msg_type), qos)
         self.writer.write_metadata("mgs_twin", dict(metadata))
         for topic, msg_type in EXTRA_TOPICS.items():
-            full = topic if topic.startswith("/") else f"{ns}/{topic}"
+            full = self.resolve_topic_name(topic if topic.startswith("/") else f"{ns}/{topic}")
             if chosen is not None and full not in chosen:
                 continue
             depth_qos = QoSProfile(depth=100) if topic == "/clock" else CONTROL_QOS
