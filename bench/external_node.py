@@ -184,6 +184,8 @@ def census(duration: float, step_us: int, trigger: str, workdir: Path) -> None:
         print(f"      {n / steps:6.3f} a step  {what}")
     for what, n in d["entities"].items():
         print(f"      wait set of {what} ({n} waits)")
+    for name, (cpu, vol) in sorted(d.get("threads", {}).items(), key=lambda kv: -kv[1][0]):
+        print(f"      thread {name!r}: {1e6 * cpu / steps:5.0f} us CPU, {vol / steps:5.2f} sleeps a step")
 
 
 def main(argv=None) -> int:

@@ -84,6 +84,28 @@ class CensusExecutor(executors.SingleThreadedExecutor):
         return task
 
 
+def threads() -> dict:
+    """Each thread of this process: name -> [CPU s, voluntary context switches] (/proc, summed by name)."""
+    import os
+    tick = os.sysconf("SC_CLK_TCK")
+    out: dict = {}
+    for tid in os.listdir("/proc/self/task"):
+        try:
+            with open(f"/proc/self/task/{tid}/stat") as f:
+                head, rest = f.read().rsplit(")", 1)
+            name = head.split("(", 1)[1]
+            fields = rest.split()
+            with open(f"/proc/self/task/{tid}/status") as f:
+                vol = next(int(line.split()[1]) for line in f if line.startswith("voluntary_ctxt_switches"))
+        except (FileNotFoundError, ProcessLookupError):
+            continue
+        cpu = (int(fields[11]) + int(fields[12])) / tick
+        acc = out.setdefault(name, [0.0, 0])
+        acc[0] += cpu
+        acc[1] += vol
+    return out
+
+
 def main(argv=None) -> int:
     argv = list(sys.argv if argv is None else argv)
     out = Path(argv[1])
@@ -109,7 +131,7 @@ def main(argv=None) -> int:
         wall, cpu = time.perf_counter() - t0, time.process_time() - c0
         out.write_text(json.dumps({"waits": STATS["waits"], "wait_s": STATS["wait_s"], "wall_s": wall,
                                    "cpu_s": cpu, "entities": dict(STATS["entities"]),
-                                   "callbacks": dict(STATS["callbacks"])}, indent=1))
+                                   "callbacks": dict(STATS["callbacks"]), "threads": threads()}, indent=1))
         ex.shutdown()
         node.destroy_node()
         rclpy.try_shutdown()

@@ -38,7 +38,11 @@ node computes while the twin integrates.
 
 A node declared with ``period_steps`` N is waited for at its steps k = j N
 only; at the steps between, the gateway offers the bridge the node's last
-outputs itself (zero-order hold) and sends the node no inputs.
+outputs itself (zero-order hold) and sends the node no inputs.  Those steps'
+``/clock`` goes out with the node's next step, after its inputs
+(:meth:`SimTimeGateway.try_release`), so that the node's executor cannot
+take the time of its next step before its inputs (docs/external-nodes.md).
+All ordinary nodes of one twin share N.
 
 Bad behaviour ends the run with a message naming the node and the topic: a
 stale or future stamp, two messages in one step, nothing within
