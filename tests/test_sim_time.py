@@ -39,6 +39,16 @@ def test_a_well_behaved_node_steps_on_clock(mgs_twin):
     assert twin.gateway.steps_released == 49              # steps 1..49 (step 0 is the initial output)
 
 
+def test_a_node_slow_for_one_step_still_answers_each_step_on_its_inputs(mgs_twin):
+    # 0.5 s of wall time in its step at t = 20 ms: the twin re-sends /clock meanwhile (the same time:
+    # its timer does not fire twice), and every answer is still on the inputs of its step
+    twin = start(mgs_twin, "slow", after=0.02)
+    twin.run_until(0.06)
+    cmd = twin.collect("command", 0.0, 0.06)
+    # the command stamped t_{k+1} is the node's answer at t_k: the stamp of the state it held [ms]
+    assert list(cmd["iq_ref"][2:]) == pytest.approx([float(k) for k in range(1, 60)], abs=1e-9)
+
+
 @pytest.mark.parametrize("mode, pattern", [
     ("stale", r"misbehaving_controller.*/mgs/controller/command with a stale stamp 0\.015000 s "
               r"while /clock is 0\.020000 s"),

@@ -8,7 +8,10 @@
 * ``hang``: its timer callback sleeps forever;
 * ``die``: exits with code 3;
 * ``now``: a subscription-driven node stamping with ``now()`` (correct when
-  declared ``trigger="message"``).
+  declared ``trigger="message"``);
+* ``slow``: answers with the stamp of the drivetrain state it holds [ms] as its
+  command, and takes 0.5 s of wall time over its step at ``--after`` (the twin
+  re-sends ``/clock`` meanwhile).
 """
 from __future__ import annotations
 
@@ -32,20 +35,31 @@ class Misbehaving(Node):
         if mode == "now":
             self.create_subscription(DrivetrainState, "/mgs/gearbox/state", self.on_state, 10)
         else:
-            self.create_subscription(DrivetrainState, "/mgs/gearbox/state", lambda m: None, 10)
+            self.create_subscription(DrivetrainState, "/mgs/gearbox/state", self.on_input, 10)
             self.create_timer(0.001, self.on_timer)
+        self.input_ns = 0
+        self.slowed = False
+
+    def on_input(self, msg):
+        self.input_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
 
     def on_state(self, msg):
         self.send(self.get_clock().now().nanoseconds)
 
-    def send(self, t_ns: int, stamp_ns=None):
-        msg = CurrentReference(iq_ref=1.0)
+    def send(self, t_ns: int, stamp_ns=None, value=1.0):
+        msg = CurrentReference(iq_ref=value)
         s = t_ns if stamp_ns is None else stamp_ns
         msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(s, 1_000_000_000)
         self.pub.publish(msg)
 
     def on_timer(self):
         t = self.get_clock().now().nanoseconds
+        if self.mode == "slow":
+            if t >= self.after_ns and not self.slowed:
+                self.slowed = True
+                time.sleep(0.5)
+            self.send(t, value=self.input_ns * 1e-6)
+            return
         if t < self.after_ns:
             self.send(t)
             return
@@ -66,7 +80,7 @@ class Misbehaving(Node):
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--mode", required=True, choices=["stale", "twice", "silent", "hang", "die", "now", "ok"])
+    ap.add_argument("--mode", required=True, choices=["stale", "twice", "silent", "hang", "die", "now", "ok", "slow"])
     ap.add_argument("--after", type=float, default=0.01)
     args, ros_args = ap.parse_known_args(argv)
     rclpy.init(args=[sys.argv[0], *ros_args])
