@@ -57,3 +57,33 @@ def test_cracks_off_the_grid_are_detected_and_estimated(cracked, depth):
     for r in runs:
         assert len(r.levels) >= 3 and r.verdict in ALARM, (r.rpm, r.load, r.levels)
         assert r.estimate is not None and abs(r.estimate - depth) <= TOLERANCE, (r.rpm, r.load, r.estimates)
+
+
+def test_a_runs_verdict_is_the_level_most_steady_windows_hold_ties_to_the_worse():
+    from mgs_twin.diagnosis.monitoring import majority_level
+    assert majority_level(["OK", "WARN", "WARN", "OK", "WARN"]) == "WARN"
+    assert majority_level(["OK", "ERROR"]) == "ERROR"            # a tie goes to the worse
+    assert majority_level(["OK", "OK", "ERROR"]) == "OK"          # one window does not decide
+    assert majority_level([]) == "UNKNOWN"
+
+
+def test_mgs_runs_summary_gives_the_run_verdict_and_the_median_estimate_over_steady_windows():
+    """A 50 % crack at a held-out point inside the detectable region (800 rpm, 6.2 N*m), as
+    ``mgs run`` prints it: the run's verdict counts every steady window once, is WARN or
+    ERROR, and the median estimate is given without the not-significant remark."""
+    import re
+
+    from mgs_twin.diagnosis.baselines import monitored_batch_run, operating_scenario
+    from mgs_twin.diagnosis.monitoring import default_monitor, steady_windows, summarize
+    results = monitored_batch_run(operating_scenario(800.0, 6.2, 0.5, 3.0, seed=131), default_monitor())
+    text = summarize(results)
+    n = len(steady_windows(results))
+    assert f"run verdict over {n} steady windows" in text and n >= 5
+    line = next(s for s in text.splitlines() if s.strip().startswith("gear mesh") and "(" in s
+                and "σ" not in s)
+    level, counts = re.match(r"\s+gear mesh\s+(\w+)\s+\((.*)\)", line).groups()
+    assert level in ALARM, text
+    assert sum(int(c.split()[1]) for c in counts.split(", ")) == n
+    est = re.search(r"crack estimate: ([0-9.]+) of the pinion tooth root \(median over the steady windows\)",
+                    text)
+    assert est is not None and abs(float(est.group(1)) - 0.5) <= TOLERANCE, text

@@ -152,7 +152,7 @@ def test_summary_line_only_for_the_twins_own_gearbox():
     from types import SimpleNamespace
     from mgs_twin.diagnosis.monitoring import summarize
     d = SimpleNamespace(levels={"gear mesh": "OK", "motor current": "OK"}, reasons={}, crack_estimate=None)
-    r = SimpleNamespace(diagnosis=d, t_start_ns=0, t_end_ns=240_000_000,
+    r = SimpleNamespace(diagnosis=d, t_start_ns=0, t_end_ns=240_000_000, valid=True,
                         indicators={"op.speed_ref": 1000 * 2 * math.pi / 60, "op.load_torque": 5.0})
     assert "smallest detectable crack from the current alone at 1000 rpm" in summarize([r])
     assert "smallest detectable crack" not in summarize([r], current_map=False)      # a rig's (live) bag

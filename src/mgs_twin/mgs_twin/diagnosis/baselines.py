@@ -33,7 +33,7 @@ from mgs_monitor.baseline import (REL_CAL_FORMAT, BaselineTable, CrackCalibratio
                                   load_baseline_table)
 from mgs_monitor.monitor import ConditionMonitor, MonitorParams, WindowResult
 
-from mgs_twin.diagnosis.monitoring import DEFAULT_NOISE, MONITOR_PORTS, SensorNoise, feed
+from mgs_twin.diagnosis.monitoring import DEFAULT_NOISE, MONITOR_PORTS, SensorNoise, feed, steady_windows
 from mgs_twin.lockstep.participants import build_models
 from mgs_twin.scenario import RPM_TO_RAD_S, Scenario, parse_scenario
 from mgs_twin.lockstep.schedule import run_batch
@@ -132,9 +132,9 @@ def monitored_batch_run(scenario: Scenario, monitor: ConditionMonitor,
 
 
 def _steady(results: List[WindowResult]) -> List[WindowResult]:
-    """Valid windows at a steady operating point (the transient ones are not baseline material)."""
-    return [r for r in results if r.valid and not any(
-        v.startswith("transient") for v in r.diagnosis.reasons.values())]
+    """Valid windows at a steady operating point (monitoring.steady_windows: the transient
+    ones are not baseline material)."""
+    return steady_windows(results)
 
 
 def sweep(out_dir: Path, speeds_rpm: Sequence[float] = GRID_RPM, loads_nm: Sequence[float] = GRID_NM,

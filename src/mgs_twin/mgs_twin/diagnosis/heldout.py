@@ -51,7 +51,6 @@ DETECT_NM = (4.0, 10.0)
 HELDOUT_SEED0 = 101
 GEAR = "gear mesh"
 ALARM = ("WARN", "ERROR")
-_ORDER = {"OK": 0, "UNKNOWN": 1, "WARN": 2, "ERROR": 3}
 
 
 def draw_heldout(n: int, seed: int, rpm: Tuple[float, float] = ENVELOPE_RPM,
@@ -90,13 +89,9 @@ class HeldoutRun:
 
     @property
     def verdict(self) -> str:
-        """The gear-mesh level most steady windows hold (ties to the worse); UNKNOWN without any."""
-        if not self.levels:
-            return "UNKNOWN"
-        counts: Dict[str, int] = {}
-        for lv in self.levels:
-            counts[lv] = counts.get(lv, 0) + 1
-        return max(counts, key=lambda k: (counts[k], _ORDER.get(k, 0)))
+        """The gear-mesh level most steady windows hold (monitoring.majority_level)."""
+        from .monitoring import majority_level
+        return majority_level(self.levels)
 
     @property
     def estimate(self) -> Optional[float]:

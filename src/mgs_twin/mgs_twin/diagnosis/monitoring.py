@@ -41,7 +41,7 @@ from __future__ import annotations
 import functools
 import math
 from dataclasses import dataclass
-from typing import Any, Dict, List
+from typing import Any, Dict, List, Optional, Sequence
 
 import numpy as np
 from mgs_monitor.monitor import ConditionMonitor, MonitorParams, WindowResult
@@ -175,19 +175,57 @@ def current_detectability(r: WindowResult) -> str:
     return smallest_crack(sp * 60.0 / (2.0 * math.pi), ld, noise_a=DEFAULT_NOISE.current_std)[1]
 
 
+#: Severity order of the levels (a run's verdict takes the worse on a tie).
+LEVEL_ORDER = {"OK": 0, "UNKNOWN": 1, "WARN": 2, "ERROR": 3}
+
+
+def is_steady(r: WindowResult) -> bool:
+    """A window at a steady operating point: valid and not transient (what a baseline
+    takes, and what a run's verdict counts)."""
+    return bool(r.valid) and not any(v.startswith("transient") for v in r.diagnosis.reasons.values())
+
+
+def steady_windows(results: Sequence[WindowResult]) -> List[WindowResult]:
+    """The windows of ``results`` that :func:`is_steady` keeps, in order."""
+    return [r for r in results if is_steady(r)]
+
+
+def majority_level(levels: Sequence[str]) -> str:
+    """The level most windows hold, ties to the worse (:data:`LEVEL_ORDER`); UNKNOWN without any.
+
+    A run's verdict: one window's level flickers with the noise (a healthy window
+    is WARN a few % of the time, a 50 % crack's window is missed about a third
+    of the time off the grid: docs/design.md "The diagnosis off the grid"),
+    most windows of a steady run do not.
+    """
+    if not levels:
+        return "UNKNOWN"
+    counts: Dict[str, int] = {}
+    for lv in levels:
+        counts[lv] = counts.get(lv, 0) + 1
+    return max(counts, key=lambda k: (counts[k], LEVEL_ORDER.get(k, 0)))
+
+
+def run_crack_estimate(results: Sequence[WindowResult]) -> Optional[float]:
+    """The median crack depth estimate [1] over the windows that have one, or None."""
+    e = [r.diagnosis.crack_estimate for r in results if r.diagnosis.crack_estimate is not None]
+    return float(np.median(e)) if e else None
+
+
 def summarize(results: List[WindowResult], current_map: bool = True) -> str:
-    """Lines for a person: the last window's state per subsystem, with reasons; with
-    ``current_map`` (the twin's own gearbox, not a rig's) also the smallest crack the motor
-    current could detect at the measured operating point (:func:`current_detectability`)."""
+    """Lines for a person: the last window's state per subsystem, with reasons; the run's
+    verdict over its steady windows (:func:`majority_level`, with the count per level) and
+    the median crack estimate over them (:func:`run_crack_estimate`); with ``current_map``
+    (the twin's own gearbox, not a rig's) also the smallest crack the motor current could
+    detect at the measured operating point (:func:`current_detectability`)."""
     if not results:
         return "diagnosis: no complete analysis window (run shorter than the window, or no data)"
     last = results[-1]
     d = last.diagnosis
     worst: Dict[str, str] = {}
-    order = {"OK": 0, "UNKNOWN": 1, "WARN": 2, "ERROR": 3}
     for r in results:
         for sub, lvl in r.diagnosis.levels.items():
-            if order.get(lvl, 0) > order.get(worst.get(sub, "OK"), 0):
+            if LEVEL_ORDER.get(lvl, 0) > LEVEL_ORDER.get(worst.get(sub, "OK"), 0):
                 worst[sub] = lvl
     lines = [f"diagnosis over {len(results)} windows (last window "
              f"{last.t_start_ns * 1e-9:.3f}-{last.t_end_ns * 1e-9:.3f} s):"]
@@ -195,6 +233,21 @@ def summarize(results: List[WindowResult], current_map: bool = True) -> str:
         lines.append(f"  {sub:14s} {lvl:7s} (worst {worst.get(sub, lvl)}): {d.reasons.get(sub, '')}")
         if sub == "motor current" and current_map:
             lines.append(f"  {'':14s} {current_detectability(last)}")
-    if d.crack_estimate is not None:
+    steady = steady_windows(results)
+    if steady:
+        lines.append(f"run verdict over {len(steady)} steady windows (the level most hold):")
+        for sub in d.levels:
+            levels = [r.diagnosis.levels.get(sub, "UNKNOWN") for r in steady]
+            counts = ", ".join(f"{lv} {levels.count(lv)}" for lv in LEVEL_ORDER if levels.count(lv))
+            lines.append(f"  {sub:14s} {majority_level(levels):7s} ({counts})")
+        est = run_crack_estimate(steady)
+        if est is not None:
+            gear = majority_level([r.diagnosis.levels.get("gear mesh", "UNKNOWN") for r in steady])
+            note = ("" if gear in ("WARN", "ERROR") else
+                    f"; not significant: gear mesh {gear} over the run, and healthy runs can read"
+                    " this much off the reference's points (docs/design.md, \"The diagnosis off the grid\")")
+            lines.append(f"  crack estimate: {est:.2f} of the pinion tooth root (median over the steady "
+                         f"windows{note})")
+    elif d.crack_estimate is not None:
         lines.append(f"  crack estimate: {d.crack_estimate:.2f} of the pinion tooth root")
     return "\n".join(lines)

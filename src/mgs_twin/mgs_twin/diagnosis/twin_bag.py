@@ -52,7 +52,7 @@ from mgs_monitor.baseline import BaselineTable, load_baseline_table
 from mgs_monitor.diagnosis import ERROR, UNKNOWN, WARN, diagnose, fault_score
 from mgs_monitor.monitor import ConditionMonitor, MonitorParams, WindowResult
 
-from mgs_twin.diagnosis.monitoring import SensorNoise, feed
+from mgs_twin.diagnosis.monitoring import SensorNoise, feed, is_steady
 from ..scenario import RPM_TO_RAD_S, ScenarioError, parse_scenario
 from .reference import (ReferenceSet, ReferenceSettings, TwinContext, TwinReference, build_twin_reference,
                         estimate_crack)
@@ -222,8 +222,7 @@ def diagnose_twin_windows(values: Callable[[], Iterable[Tuple[str, int, Any]]], 
         if isinstance(source, ReferenceSet) and r.valid and "op.speed_ref" in r.indicators:
             ref = source.find(r.indicators["op.speed_ref"], r.indicators["op.load_torque"])
         d = r.diagnosis
-        is_steady = r.valid and not any(v.startswith("transient") for v in d.reasons.values())
-        if ref is None or not is_steady or d.levels.get(GEAR) == UNKNOWN:
+        if ref is None or not is_steady(r) or d.levels.get(GEAR) == UNKNOWN:
             run = []
         else:
             if run and used[-1] is not ref:

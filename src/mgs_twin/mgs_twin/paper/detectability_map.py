@@ -123,8 +123,9 @@ def _windows(msgs, monitor, noise, vibration=True):
 
 
 def _steady(results, settle_ns):
-    return [r for r in results if r.valid and r.t_start_ns >= settle_ns and not any(
-        v.startswith("transient") for v in r.diagnosis.reasons.values())]
+    """The steady windows (diagnosis.monitoring.is_steady) that start after ``settle_ns``."""
+    from mgs_twin.diagnosis.monitoring import is_steady
+    return [r for r in results if r.t_start_ns >= settle_ns and is_steady(r)]
 
 
 def _ideal_pd(t, delta, windows, sigma) -> float:

@@ -61,8 +61,9 @@ def _log_start(run: RunSpec) -> None:
 
 
 def is_steady(result) -> bool:
-    """Valid and not transient (``diagnosis.baselines._steady``'s rule, what a baseline takes)."""
-    return bool(result.valid) and not any(v.startswith("transient") for v in result.diagnosis.reasons.values())
+    """Valid and not transient (``diagnosis.monitoring.is_steady``, what a baseline takes)."""
+    from mgs_twin.diagnosis.monitoring import is_steady as steady
+    return steady(result)
 
 
 def simulate(run: RunSpec, bag_dir: Optional[str] = None) -> Tuple[List[Any], int]:
