@@ -27,6 +27,10 @@ controller's ``step``, the monitor's and the recorder's callbacks, the
 encoding of the port values) and prints the wall time per step of each and
 of the rest (the protocol: grants, progress reports, deliveries, executor).
 The timers cost ~1 us each, so the profiled run is a little slower.
+The monitor's analysis runs in its own process (``mgs_twin.diagnosis.monitor_worker``):
+"monitor callbacks" is what it leaves on the stepping thread (batching its
+messages, publishing its results), and neither the CPU figures nor the CPU
+real-time factor count the worker process's CPU time.
 
 ``--substep-us`` overrides the gearbox's RK4 substep (default 10 us) through
 the run's parameter overrides (it changes the outputs: see docs/design.md).
@@ -139,7 +143,10 @@ def profile(step_us: int, duration_s: float, parameters=None) -> None:
 
     patched = [(Drivetrain, "step", "gearbox step"), (Drive, "step", "drive step"),
                (SpeedController, "step", "controller step"),
-               (MonitorNode, "on_value", "monitor callbacks"),
+               # the monitor runs in its own process (diagnosis/monitor_worker.py): on the
+               # stepping thread are the batching of its messages and the publishing of results
+               (MonitorNode, "_receive", "monitor callbacks"),
+               (MonitorNode, "_take_results", "monitor callbacks"),
                (RecorderNode, "on_message", "recorder callbacks")]
     saved = [(cls, name, cls.__dict__[name]) for cls, name, _ in patched]
     ports = dict(conversions.PORTS)

@@ -32,6 +32,8 @@ window's result; volatile subscribers are compatible.
 from __future__ import annotations
 
 import math
+import threading
+from collections import deque
 from typing import Dict, List, Optional, Tuple
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -163,11 +165,24 @@ class DiagnosticsPacer:
 
 
 class MonitorNode(ListenerNode):
+    """The monitor as a lock-step listener (module docstring).
+
+    ``worker=False``: the monitor runs in this node, fed the port values one
+    message at a time on the executor's thread.  ``worker=True``: it runs in
+    a child process, fed the messages' CDR bytes in batches of
+    ``batch_steps`` exchange steps, off the stepping thread
+    (:mod:`mgs_twin.diagnosis.monitor_worker`); the node's progress is what
+    the worker has evaluated, so the lock-step waits for it as before, and
+    the windows, indicators and diagnosis are the same (``self.monitor`` is
+    then only the worker's initial copy: it is not fed).
+    """
+
     takes_values = True      # in the twin's process: the models' values, no decode
 
     def __init__(self, monitor: Optional[ConditionMonitor] = None, *, namespace: str = "mgs",
                  context=None, window_steps: int = DEFAULT_WINDOW_STEPS, dt_ns: int = 1_000_000,
-                 noise: SensorNoise = DEFAULT_NOISE):
+                 noise: SensorNoise = DEFAULT_NOISE, worker: bool = False,
+                 batch_steps: Optional[int] = None):
         super().__init__("monitor", MONITOR_PORTS, namespace=namespace, context=context,
                          window_steps=window_steps, dt_ns=dt_ns)
         self.monitor = default_monitor() if monitor is None else monitor
@@ -176,14 +191,93 @@ class MonitorNode(ListenerNode):
         self._ind_pub = self.create_publisher(ConditionIndicators, "monitor/indicators", MONITOR_QOS)
         self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", DIAGNOSTICS_QOS)
         self._diag_pacer = DiagnosticsPacer(DIAGNOSTIC_PERIOD_S)
+        self._worker = None
+        if worker:
+            from mgs_twin.diagnosis.monitor_worker import DEFAULT_BATCH_STEPS, MonitorWorker
+            steps = DEFAULT_BATCH_STEPS if batch_steps is None else int(batch_steps)
+            if steps < 1:
+                raise ValueError(f"MonitorNode batch_steps = {batch_steps!r}: must be >= 1")
+            self.takes_values = False          # the bytes the recorder gets too (encoded once)
+            self._batch_ns = steps * dt_ns
+            self._batch: list = []
+            self._fed = {p: -1 for p in self.ports}
+            self._ship_at = 0
+            self._shipped_m = -1
+            self._inbox: deque = deque()
+            self._inbox_lock = threading.Lock()
+            self._worker = MonitorWorker(self.monitor, noise, self._results_from_worker,
+                                         self._error_from_worker)
 
+    # -- in this process ---------------------------------------------------------
     def on_value(self, port: str, stamp_ns: int, value) -> None:
         feed(self.monitor, port, stamp_ns, value, self.noise)
         for r in self.monitor.poll():
-            self.results.append(r)
-            self._ind_pub.publish(indicators_msg(r))
-            self._publish_diagnostics(r)
+            self._publish_result(r)
 
+    def _publish_result(self, r: WindowResult) -> None:
+        self.results.append(r)
+        self._ind_pub.publish(indicators_msg(r))
+        self._publish_diagnostics(r)
+
+    # -- in the worker -------------------------------------------------------------
+    def matched(self) -> bool:
+        return super().matched() and (self._worker is None or self._worker.ready.is_set())
+
+    def _receive(self, port: str, stamp_ns: int, data: bytes) -> None:
+        if self._worker is None:
+            super()._receive(port, stamp_ns, data)
+            return
+        if self.failed:
+            return
+        self._batch.append((port, stamp_ns, bytes(data)))
+        self._fed[port] = stamp_ns
+        m = min(self._fed.values())
+        # every batch_steps, and on reaching the horizon (the lock-step waits there)
+        if m >= self._ship_at or (m >= self.horizon_ns and self._shipped_m < self.horizon_ns):
+            self._worker.submit(self._fed, self._batch)
+            self._batch = []
+            self._shipped_m = m
+            self._ship_at = (m // self._batch_ns + 1) * self._batch_ns
+
+    def _results_from_worker(self, seq: int, upto: Dict[str, int], results: List[WindowResult]) -> None:
+        self._hand_over((upto, results, None))
+
+    def _error_from_worker(self, text: str) -> None:
+        self._hand_over((None, (), text))
+
+    def _hand_over(self, item) -> None:
+        """From the reader thread to the executor's: a task (the EventsExecutor has no
+        guard conditions; ``create_task`` is thread-safe and wakes its spin)."""
+        with self._inbox_lock:
+            self._inbox.append(item)
+        executor = self.executor
+        if executor is not None:
+            executor.create_task(self._take_results)
+
+    def _take_results(self) -> None:
+        while True:
+            with self._inbox_lock:
+                if not self._inbox:
+                    return
+                upto, results, error = self._inbox.popleft()
+            if self.failed or self.done.done():
+                continue
+            if error is not None:
+                self.fail(error)
+                continue
+            for r in results:
+                self._publish_result(r)
+            for p, t in upto.items():
+                if t > self._latest[p]:
+                    self._latest[p] = t
+            self._update_progress()
+
+    def destroy_node(self):
+        if self._worker is not None:
+            self._worker.close()
+        return super().destroy_node()
+
+    # -- /diagnostics ----------------------------------------------------------------
     def _publish_diagnostics(self, r: WindowResult) -> None:
         """``/diagnostics`` at about 1 Hz (module docstring; :class:`DiagnosticsPacer`)."""
         due = self._diag_pacer.add(r)
