@@ -234,10 +234,22 @@ class MonitorNode(ListenerNode):
         m = min(self._fed.values())
         # every batch_steps, and on reaching the horizon (the lock-step waits there)
         if m >= self._ship_at or (m >= self.horizon_ns and self._shipped_m < self.horizon_ns):
-            self._worker.submit(self._fed, self._batch)
-            self._batch = []
-            self._shipped_m = m
-            self._ship_at = (m // self._batch_ns + 1) * self._batch_ns
+            self._ship(m)
+
+    def _ship(self, m: int) -> None:
+        self._worker.submit(self._fed, self._batch)
+        self._batch = []
+        self._shipped_m = m
+        self._ship_at = (m // self._batch_ns + 1) * self._batch_ns
+
+    def _on_grant(self, msg) -> None:
+        super()._on_grant(msg)
+        # the participants can reach a horizon before this node hears of it (the LocalBus
+        # is ahead of the grant): then they wait there for what is still in the batch
+        if self._worker is not None and self._batch and not self.failed:
+            m = min(self._fed.values())
+            if m >= self.horizon_ns:
+                self._ship(m)
 
     def _results_from_worker(self, seq: int, upto: Dict[str, int], results: List[WindowResult]) -> None:
         self._hand_over((upto, results, None))

@@ -33,6 +33,7 @@ outlives it) and after an error.
 """
 from __future__ import annotations
 
+import os
 import pickle
 import signal
 import socket
@@ -44,6 +45,11 @@ from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple
 
 #: Exchange steps per batch by default (an eighth of the lock-step's 128-step window).
 DEFAULT_BATCH_STEPS = 16
+#: The worker's BLAS is single-threaded.  OpenBLAS's default (a thread per core) made a
+#: window's two current-line fits (``mgs_monitor.signals.fit_lines``: a 4800 x 40 normal
+#: matrix) take 590 ms of wall and 225 ms of CPU instead of 29 and 13 on the 2-core
+#: machine at load 10 (its threads spin for the core the twin steps on); the same bits.
+WORKER_ENV = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
 
 Item = Tuple[str, int, bytes]
 
@@ -77,7 +83,8 @@ class MonitorWorker:
         a, b = socket.socketpair()
         try:
             self._proc = subprocess.Popen([sys.executable, "-m", "mgs_twin.diagnosis.monitor_worker",
-                                           str(b.fileno())], pass_fds=[b.fileno()], stdin=subprocess.DEVNULL)
+                                           str(b.fileno())], pass_fds=[b.fileno()], stdin=subprocess.DEVNULL,
+                                          env={**os.environ, **WORKER_ENV})
         finally:
             b.close()
         self._conn = Connection(a.detach())
