@@ -187,6 +187,22 @@ def _serve(conn: Connection) -> int:
         send(("results", seq, upto, results))
 
 
+def batch_policy() -> bool:
+    """Run this process under SCHED_BATCH (Linux; no privilege needed): a batch sent by
+    the stepping thread wakes the worker without preempting the sender (wake-up
+    preemption is off for batch tasks), as for Fast DDS's timer threads
+    (:func:`mgs_twin.lockstep.participant_main.batch_timer_threads`).  Without it a send
+    cost 3.4 ms of wall time on the 2-core machine at load 9 (cProfile: ``posix.write``).
+    ``MGS_SCHED_BATCH=0`` keeps the default policy.  True if changed."""
+    if os.environ.get("MGS_SCHED_BATCH", "1") == "0" or not hasattr(os, "SCHED_BATCH"):
+        return False
+    try:
+        os.sched_setscheduler(0, os.SCHED_BATCH, os.sched_param(0))
+    except OSError:
+        return False
+    return True
+
+
 def main(argv: Optional[Sequence[str]] = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     if len(argv) != 1 or not argv[0].isdigit():
@@ -195,6 +211,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         return 2
     # Ctrl-C reaches the whole process group: the parent ends the run and closes the pipe
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    batch_policy()
     conn = Connection(int(argv[0]))
     try:
         return _serve(conn)
