@@ -25,13 +25,21 @@ pytestmark = pytest.mark.slow
 
 class _Collector:
     def __init__(self):
+        self.acks = []
         self.batches = []
         self.errors = []
         self.all_in = threading.Event()
         self.expected = None
 
-    def on_results(self, seq, upto, results):
-        self.batches.append((seq, upto, results))
+        self.events = []
+
+    def on_ack(self, seq, upto):
+        self.acks.append((seq, upto))
+        self.events.append(("ack", seq))
+
+    def on_results(self, seq, results):
+        self.batches.append((seq, results))
+        self.events.append(("results", seq))
         if self.expected is not None and seq >= self.expected:
             self.all_in.set()
 
@@ -71,7 +79,10 @@ def test_batched_monitor_in_its_process_equals_the_per_message_monitor_exactly()
     got = _Collector()
     batches = _batches(messages, sc.step_ns, 16)
     got.expected = len(batches)
-    worker = MonitorWorker(default_monitor(), noise, got.on_results, got.on_error)
+    lag_ns = 100_000_000
+    end_ns = max(min(upto.values()) for upto, _ in batches)
+    worker = MonitorWorker(default_monitor(), noise, got.on_ack, got.on_results, got.on_error,
+                           max_lag_s=lag_ns * 1e-9, end_ns=end_ns)
     try:
         assert worker.ready.wait(60), "the worker did not start within 60 s"
         for upto, items in batches:
@@ -80,9 +91,21 @@ def test_batched_monitor_in_its_process_equals_the_per_message_monitor_exactly()
     finally:
         worker.close()
     assert got.errors == []
-    assert [seq for seq, _, _ in got.batches] == list(range(1, len(batches) + 1))
-    assert [upto for _, upto, _ in got.batches] == [upto for upto, _ in batches]
-    batched = [r for _, _, results in got.batches for r in results]
+    assert [seq for seq, _ in got.batches] == list(range(1, len(batches) + 1))
+    assert got.acks == [(i + 1, upto) for i, (upto, _) in enumerate(batches)]
+    # behind the lock-step: a batch is acknowledged while the evaluation lags by <= 0.1 s,
+    # and the last one (the run's end) only once evaluated
+    m = [min(upto.values()) for upto, _ in batches]
+    evaluated = 0
+    for kind, seq in got.events:
+        if kind == "results":
+            evaluated = seq
+        else:
+            assert evaluated >= seq or m[seq - 1] - (m[evaluated - 1] if evaluated else -1) <= lag_ns
+            if m[seq - 1] >= end_ns:
+                assert evaluated >= seq
+    assert got.acks[-1][0] == len(batches)
+    batched = [r for _, results in got.batches for r in results]
     assert len(batched) == len(per_message)
     for i, (a, b) in enumerate(zip(per_message, batched)):
         assert pickle.dumps(a) == pickle.dumps(b), f"window {i} ({a.t_end_ns * 1e-9:.4f} s) differs"
@@ -90,7 +113,7 @@ def test_batched_monitor_in_its_process_equals_the_per_message_monitor_exactly()
 
 def test_a_bad_message_fails_the_worker_naming_the_error():
     got = _Collector()
-    worker = MonitorWorker(default_monitor(), DEFAULT_NOISE, got.on_results, got.on_error)
+    worker = MonitorWorker(default_monitor(), DEFAULT_NOISE, got.on_ack, got.on_results, got.on_error)
     try:
         assert worker.ready.wait(60)
         worker.submit({"drive": 0}, [("drive", 0, b"\x00\x01\x00\x00" + b"\x00" * 6)])

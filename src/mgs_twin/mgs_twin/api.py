@@ -214,7 +214,7 @@ def _run_twin(scenario: Scenario, *, bag_dir, record, processes, rate, domain_id
     def extra_nodes(ctx):
         # the monitor in its own process, fed in batches: off the stepping thread (issue 18)
         nodes = [MonitorNode(context=ctx, dt_ns=scenario.step_ns, noise=SensorNoise(seed=scenario.seed),
-                             namespace=namespace, worker=True)]
+                             namespace=namespace, worker=True, end_ns=scenario.duration_ns)]
         made["monitor"] = nodes[0]
         made["state"] = PortProbe(("drivetrain",), context=ctx, name="state_probe", namespace=namespace)
         nodes.append(made["state"])

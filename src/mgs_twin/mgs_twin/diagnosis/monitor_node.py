@@ -172,9 +172,10 @@ class MonitorNode(ListenerNode):
     a child process, fed the messages' CDR bytes in batches of
     ``batch_steps`` exchange steps, off the stepping thread
     (:mod:`mgs_twin.diagnosis.monitor_worker`); the node's progress is what
-    the worker has evaluated, so the lock-step waits for it as before, and
-    the windows, indicators and diagnosis are the same (``self.monitor`` is
-    then only the worker's initial copy: it is not fed).
+    the worker has taken in, its evaluation at most ``max_lag_s`` of
+    simulated time behind (and complete at ``end_ns``, the run's end, when
+    given), and the windows, indicators and diagnosis are the same
+    (``self.monitor`` is then only the worker's initial copy: it is not fed).
     """
 
     takes_values = True      # in the twin's process: the models' values, no decode
@@ -182,7 +183,8 @@ class MonitorNode(ListenerNode):
     def __init__(self, monitor: Optional[ConditionMonitor] = None, *, namespace: str = "mgs",
                  context=None, window_steps: int = DEFAULT_WINDOW_STEPS, dt_ns: int = 1_000_000,
                  noise: SensorNoise = DEFAULT_NOISE, worker: bool = False,
-                 batch_steps: Optional[int] = None):
+                 batch_steps: Optional[int] = None, max_lag_s: Optional[float] = None,
+                 end_ns: Optional[int] = None):
         super().__init__("monitor", MONITOR_PORTS, namespace=namespace, context=context,
                          window_steps=window_steps, dt_ns=dt_ns)
         self.monitor = default_monitor() if monitor is None else monitor
@@ -193,7 +195,7 @@ class MonitorNode(ListenerNode):
         self._diag_pacer = DiagnosticsPacer(DIAGNOSTIC_PERIOD_S)
         self._worker = None
         if worker:
-            from mgs_twin.diagnosis.monitor_worker import DEFAULT_BATCH_STEPS, MonitorWorker
+            from mgs_twin.diagnosis.monitor_worker import DEFAULT_BATCH_STEPS, DEFAULT_MAX_LAG_S, MonitorWorker
             steps = DEFAULT_BATCH_STEPS if batch_steps is None else int(batch_steps)
             if steps < 1:
                 raise ValueError(f"MonitorNode batch_steps = {batch_steps!r}: must be >= 1")
@@ -205,8 +207,9 @@ class MonitorNode(ListenerNode):
             self._shipped_m = -1
             self._inbox: deque = deque()
             self._inbox_lock = threading.Lock()
-            self._worker = MonitorWorker(self.monitor, noise, self._results_from_worker,
-                                         self._error_from_worker)
+            self._worker = MonitorWorker(
+                self.monitor, noise, self._ack_from_worker, self._results_from_worker, self._error_from_worker,
+                max_lag_s=DEFAULT_MAX_LAG_S if max_lag_s is None else max_lag_s, end_ns=end_ns)
 
     # -- in this process ---------------------------------------------------------
     def on_value(self, port: str, stamp_ns: int, value) -> None:
@@ -251,11 +254,14 @@ class MonitorNode(ListenerNode):
             if m >= self.horizon_ns:
                 self._ship(m)
 
-    def _results_from_worker(self, seq: int, upto: Dict[str, int], results: List[WindowResult]) -> None:
-        self._hand_over((upto, results, None))
+    def _ack_from_worker(self, seq: int, upto: Dict[str, int]) -> None:
+        self._hand_over(("ack", upto))
+
+    def _results_from_worker(self, seq: int, results: List[WindowResult]) -> None:
+        self._hand_over(("results", results))
 
     def _error_from_worker(self, text: str) -> None:
-        self._hand_over((None, (), text))
+        self._hand_over(("error", text))
 
     def _hand_over(self, item) -> None:
         """From the reader thread to the executor's: a task (the EventsExecutor has no
@@ -264,25 +270,29 @@ class MonitorNode(ListenerNode):
             self._inbox.append(item)
         executor = self.executor
         if executor is not None:
-            executor.create_task(self._take_results)
+            try:
+                executor.create_task(self._take_results)
+            except Exception:  # noqa: BLE001 - the executor is shut down: nothing is taken any more
+                pass
 
     def _take_results(self) -> None:
         while True:
             with self._inbox_lock:
                 if not self._inbox:
                     return
-                upto, results, error = self._inbox.popleft()
-            if self.failed or self.done.done():
+                kind, payload = self._inbox.popleft()
+            if self.failed:
                 continue
-            if error is not None:
-                self.fail(error)
-                continue
-            for r in results:
-                self._publish_result(r)
-            for p, t in upto.items():
-                if t > self._latest[p]:
-                    self._latest[p] = t
-            self._update_progress()
+            if kind == "error":
+                self.fail(payload)
+            elif kind == "results":
+                for r in payload:
+                    self._publish_result(r)
+            else:
+                for p, t in payload.items():
+                    if t > self._latest[p]:
+                        self._latest[p] = t
+                self._update_progress()
 
     def destroy_node(self):
         if self._worker is not None:

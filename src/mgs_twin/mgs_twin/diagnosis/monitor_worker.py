@@ -5,12 +5,21 @@ and resampling: ~260 us of CPU a 1 ms step, docs/design.md) ran on the
 stepping thread, inside each delivery.  Here it runs in a child process
 (``python -m mgs_twin.diagnosis.monitor_worker FD``) on the other core:
 the node only appends each message's CDR bytes (those the recorder gets
-too: encoded once per step, :meth:`ParticipantNode._publish`) to a batch,
+too: encoded once per step, :meth:`ParticipantNode._publish`) to a batch and
 sends the batch every ``batch_steps`` exchange steps (and when it reaches
-the granted horizon, where the lock-step waits for it), and reports as its
-lock-step progress what the worker has acknowledged.  The coordinator never
-grants more than a window beyond that (``ListenerNode``), so the run never
-outruns the monitor, as before.
+the granted horizon, where the lock-step waits for it).
+
+Behind the lock-step: the worker acknowledges a batch when it has taken it
+in, and evaluates it after; the node reports what was acknowledged as its
+lock-step progress, so the coordinator never grants more than a window
+beyond the worker's intake, and the evaluation may lag the intake by at
+most ``max_lag_s`` of simulated time (then the acknowledgements wait for
+it, and with them the run).  A window's evaluation (its FFTs, resampling
+and current-line fits: ~40 ms of CPU every 4 pinion revolutions) then never
+stalls the stepping, which the lock-step's 64-step slack would (64 ms of
+simulated time at 1 ms).  The last batch of a run (stamped ``end_ns``) is
+acknowledged only once evaluated, so every window is published before the
+run completes.
 
 Same windows, same indicators, same diagnosis: the worker decodes the bytes
 with the codec the bag's offline analysis uses (:mod:`mgs_twin.wire.conversions`,
@@ -22,11 +31,12 @@ results equal bit for bit).
 Wire between the two (a ``multiprocessing.connection.Connection`` over a
 socket pair; pickled tuples):
 
-* parent -> worker: ``("init", monitor, noise)``, then ``("batch", seq,
-  upto, items)`` with ``items`` a list of (port, stamp [ns], CDR bytes) and
-  ``upto`` port -> the latest stamp in the batch and before it; ``("stop",)``.
-* worker -> parent: ``("ready",)``, ``("results", seq, upto, [WindowResult,
-  ...])`` per batch, or ``("error", text)`` (and it exits).
+* parent -> worker: ``("init", monitor, noise, max_lag_ns)``, then ``("batch",
+  seq, upto, items)`` with ``items`` a list of (port, stamp [ns], CDR bytes)
+  and ``upto`` port -> the latest stamp in the batch and before it; ``("stop",)``.
+* worker -> parent: ``("ready",)``; per batch, in order, ``("ack", seq, upto)``
+  (taken in) and ``("results", seq, [WindowResult, ...])`` (evaluated), the
+  two interleaved; or ``("error", text)`` (and it exits).
 
 The worker exits at ``stop``, at EOF (the parent has gone: it never
 outlives it) and after an error.
@@ -35,11 +45,13 @@ from __future__ import annotations
 
 import os
 import pickle
+import queue
 import signal
 import socket
 import subprocess
 import sys
 import threading
+from collections import deque
 from multiprocessing.connection import Connection
 from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple
 
@@ -50,6 +62,8 @@ DEFAULT_BATCH_STEPS = 16
 #: matrix) take 590 ms of wall and 225 ms of CPU instead of 29 and 13 on the 2-core
 #: machine at load 10 (its threads spin for the core the twin steps on); the same bits.
 WORKER_ENV = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+#: How far the evaluation may lag the intake [s of simulated time] by default (module docstring).
+DEFAULT_MAX_LAG_S = 1.0
 
 Item = Tuple[str, int, bytes]
 
@@ -57,10 +71,10 @@ Item = Tuple[str, int, bytes]
 class MonitorWorker:
     """A :class:`~mgs_monitor.monitor.ConditionMonitor` in a child process.
 
-    Pure of ROS (a pipe and a thread): :meth:`submit` sends a batch,
-    ``on_results(seq, upto, results)`` is called from a reader thread for
-    each batch the worker has evaluated (in order), ``on_error(text)`` once
-    if the worker fails or dies.
+    Pure of ROS (a pipe and a thread): :meth:`submit` sends a batch; from a
+    reader thread, ``on_ack(seq, upto)`` when the worker has taken batch
+    ``seq`` in, ``on_results(seq, results)`` when it has evaluated it (both
+    in order of ``seq``), ``on_error(text)`` once if it fails or dies.
 
     Parameters
     ----------
@@ -68,13 +82,22 @@ class MonitorWorker:
         Its state is copied into the worker (pickled); this object is not fed.
     noise : SensorNoise
         The sensor model at the monitor's input (:mod:`mgs_twin.diagnosis.monitoring`).
-    on_results, on_error : callables
+    on_ack, on_results, on_error : callables
         Called from the reader thread (keep them short: hand over to the
         executor's thread).
+    max_lag_s : float
+        How far the evaluation may lag the intake [s of simulated time]; 0
+        acknowledges a batch only once evaluated.
+    end_ns : int, optional
+        The run's end [ns]: a batch reaching it is acknowledged only once evaluated.
     """
 
-    def __init__(self, monitor, noise, on_results: Callable[[int, Dict[str, int], List[Any]], None],
-                 on_error: Callable[[str], None]):
+    def __init__(self, monitor, noise, on_ack: Callable[[int, Dict[str, int]], None],
+                 on_results: Callable[[int, List[Any]], None], on_error: Callable[[str], None],
+                 max_lag_s: float = DEFAULT_MAX_LAG_S, end_ns: Optional[int] = None):
+        if not max_lag_s >= 0:
+            raise ValueError(f"MonitorWorker max_lag_s = {max_lag_s!r}: must be >= 0")
+        self._on_ack = on_ack
         self._on_results = on_results
         self._on_error = on_error
         self.ready = threading.Event()
@@ -89,7 +112,7 @@ class MonitorWorker:
             b.close()
         self._conn = Connection(a.detach())
         self._send_lock = threading.Lock()
-        self._send(("init", monitor, noise))
+        self._send(("init", monitor, noise, int(round(max_lag_s * 1e9)), end_ns))
         self._reader = threading.Thread(target=self._read, name="monitor-worker-reader", daemon=True)
         self._reader.start()
 
@@ -119,8 +142,10 @@ class MonitorWorker:
             kind = msg[0]
             if kind == "ready":
                 self.ready.set()
+            elif kind == "ack":
+                self._on_ack(msg[1], msg[2])
             elif kind == "results":
-                self._on_results(msg[1], msg[2], msg[3])
+                self._on_results(msg[1], msg[2])
             elif kind == "error":
                 self._fail(f"the monitor failed: {msg[1]}")
                 return
@@ -163,28 +188,73 @@ def evaluate_batch(monitor, noise, items: Sequence[Item]) -> List[Any]:
 
 
 def _serve(conn: Connection) -> int:
+    """The worker: a reader thread takes batches in (and acknowledges them while the
+    evaluation lags by at most max_lag_ns), this thread evaluates them in order."""
+    send_lock = threading.Lock()
+
     def send(msg) -> None:
-        conn.send_bytes(pickle.dumps(msg, protocol=pickle.HIGHEST_PROTOCOL))
+        data = pickle.dumps(msg, protocol=pickle.HIGHEST_PROTOCOL)
+        with send_lock:
+            conn.send_bytes(data)
 
     try:
-        kind, monitor, noise = pickle.loads(conn.recv_bytes())
+        _, monitor, noise, max_lag_ns, end_ns = pickle.loads(conn.recv_bytes())
     except (EOFError, OSError):
         return 0
+    intake: "queue.Queue" = queue.Queue()
+    lock = threading.Lock()
+    unacked: deque = deque()          # (seq, upto, m) taken in, not acknowledged
+    evaluated = {"seq": 0, "m": -1}
+
+    def acknowledge() -> None:
+        with lock:
+            while unacked:
+                seq, upto, m = unacked[0]
+                done = evaluated["seq"] >= seq
+                if not done and (m - evaluated["m"] > max_lag_ns or (end_ns is not None and m >= end_ns)):
+                    return
+                unacked.popleft()
+                send(("ack", seq, upto))
+
+    def read() -> None:
+        while True:
+            try:
+                msg = pickle.loads(conn.recv_bytes())
+            except (EOFError, OSError):
+                msg = ("stop",)               # the parent is gone: evaluate what came, then end
+            if msg[0] == "stop":
+                intake.put(None)
+                return
+            _, seq, upto, items = msg
+            m = min(upto.values())
+            with lock:
+                unacked.append((seq, upto, m))
+            intake.put((seq, m, items))
+            try:
+                acknowledge()
+            except OSError:
+                intake.put(None)
+                return
+
     send(("ready",))
+    threading.Thread(target=read, name="monitor-worker-intake", daemon=True).start()
     while True:
-        try:
-            msg = pickle.loads(conn.recv_bytes())
-        except (EOFError, OSError):
-            return 0                          # the parent is gone
-        if msg[0] == "stop":
+        job = intake.get()
+        if job is None:
             return 0
-        _, seq, upto, items = msg
+        seq, m, items = job
         try:
             results = evaluate_batch(monitor, noise, items)
         except Exception as exc:  # noqa: BLE001 - reported to the node by name
             send(("error", f"{type(exc).__name__}: {exc}"))
             return 1
-        send(("results", seq, upto, results))
+        try:
+            send(("results", seq, results))
+            with lock:
+                evaluated["seq"], evaluated["m"] = seq, m
+            acknowledge()
+        except OSError:
+            return 0
 
 
 def batch_policy() -> bool:
