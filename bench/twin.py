@@ -146,7 +146,7 @@ def profile(step_us: int, duration_s: float, parameters=None) -> None:
                # the monitor runs in its own process (diagnosis/monitor_worker.py): on the
                # stepping thread are the batching of its messages and the publishing of results
                (MonitorNode, "_receive", "monitor callbacks"),
-               (MonitorNode, "_take_results", "monitor callbacks"),
+               (MonitorNode, "_poll_worker", "monitor callbacks"),
                (RecorderNode, "on_message", "recorder callbacks")]
     saved = [(cls, name, cls.__dict__[name]) for cls, name, _ in patched]
     ports = dict(conversions.PORTS)

@@ -11,7 +11,7 @@ the worker gives the same windows as with the in-process monitor.
 from __future__ import annotations
 
 import pickle
-import threading
+import time
 
 import pytest
 
@@ -28,8 +28,6 @@ class _Collector:
         self.acks = []
         self.batches = []
         self.errors = []
-        self.all_in = threading.Event()
-        self.expected = None
 
         self.events = []
 
@@ -40,12 +38,20 @@ class _Collector:
     def on_results(self, seq, results):
         self.batches.append((seq, results))
         self.events.append(("results", seq))
-        if self.expected is not None and seq >= self.expected:
-            self.all_in.set()
 
     def on_error(self, text):
         self.errors.append(text)
-        self.all_in.set()
+
+
+def _wait(worker, condition, timeout_s):
+    """Poll the worker until ``condition()`` holds; False after ``timeout_s``."""
+    t_end = time.monotonic() + timeout_s
+    while time.monotonic() < t_end:
+        worker.poll()
+        if condition():
+            return True
+        time.sleep(0.005)
+    return False
 
 
 def _batches(messages, step_ns, steps):
@@ -78,16 +84,16 @@ def test_batched_monitor_in_its_process_equals_the_per_message_monitor_exactly()
 
     got = _Collector()
     batches = _batches(messages, sc.step_ns, 16)
-    got.expected = len(batches)
     lag_ns = 100_000_000
     end_ns = max(min(upto.values()) for upto, _ in batches)
     worker = MonitorWorker(default_monitor(), noise, got.on_ack, got.on_results, got.on_error,
                            max_lag_s=lag_ns * 1e-9, end_ns=end_ns)
     try:
-        assert worker.ready.wait(60), "the worker did not start within 60 s"
+        assert _wait(worker, worker.ready.is_set, 60), "the worker did not start within 60 s"
         for upto, items in batches:
             worker.submit(upto, items)
-        assert got.all_in.wait(120), f"{len(got.batches)} of {len(batches)} batches evaluated in 120 s"
+        assert _wait(worker, lambda: len(got.acks) == len(batches) or got.errors, 120), \
+            f"{len(got.batches)} of {len(batches)} batches evaluated in 120 s"
     finally:
         worker.close()
     assert got.errors == []
@@ -115,9 +121,9 @@ def test_a_bad_message_fails_the_worker_naming_the_error():
     got = _Collector()
     worker = MonitorWorker(default_monitor(), DEFAULT_NOISE, got.on_ack, got.on_results, got.on_error)
     try:
-        assert worker.ready.wait(60)
+        assert _wait(worker, worker.ready.is_set, 60)
         worker.submit({"drive": 0}, [("drive", 0, b"\x00\x01\x00\x00" + b"\x00" * 6)])
-        assert got.all_in.wait(60)
+        assert _wait(worker, lambda: got.errors, 60)
     finally:
         worker.close()
     assert len(got.errors) == 1 and got.errors[0].startswith("the monitor failed: "), got.errors

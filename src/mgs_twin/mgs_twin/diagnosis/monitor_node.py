@@ -32,8 +32,6 @@ window's result; volatile subscribers are compatible.
 from __future__ import annotations
 
 import math
-import threading
-from collections import deque
 from typing import Dict, List, Optional, Tuple
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -43,7 +41,7 @@ from mgs_monitor.monitor import ConditionMonitor, WindowResult
 from mgs_twin.wire.conversions import time_msg
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from mgs_twin.lockstep.protocol import DEFAULT_WINDOW_STEPS, ListenerNode
+from mgs_twin.lockstep.protocol import DEFAULT_WINDOW_STEPS, ListenerNode, steady_clock
 from mgs_twin.diagnosis.monitoring import DEFAULT_NOISE, MONITOR_PORTS, SensorNoise, default_monitor, feed
 
 #: QoS of monitor/indicators and /diagnostics (module docstring).
@@ -205,11 +203,12 @@ class MonitorNode(ListenerNode):
             self._fed = {p: -1 for p in self.ports}
             self._ship_at = 0
             self._shipped_m = -1
-            self._inbox: deque = deque()
-            self._inbox_lock = threading.Lock()
             self._worker = MonitorWorker(
                 self.monitor, noise, self._ack_from_worker, self._results_from_worker, self._error_from_worker,
                 max_lag_s=DEFAULT_MAX_LAG_S if max_lag_s is None else max_lag_s, end_ns=end_ns)
+            # what the worker sent is taken at every batch sent and every 2 ms (no thread:
+            # monitor_worker.MonitorWorker), so an answer the lock-step waits for is not late
+            self._poll_timer = self.create_timer(0.002, self._poll_worker, clock=steady_clock())
 
     # -- in this process ---------------------------------------------------------
     def on_value(self, port: str, stamp_ns: int, value) -> None:
@@ -224,7 +223,10 @@ class MonitorNode(ListenerNode):
 
     # -- in the worker -------------------------------------------------------------
     def matched(self) -> bool:
-        return super().matched() and (self._worker is None or self._worker.ready.is_set())
+        if self._worker is None:
+            return super().matched()
+        self._worker.poll()
+        return super().matched() and self._worker.ready.is_set()
 
     def _receive(self, port: str, stamp_ns: int, data: bytes) -> None:
         if self._worker is None:
@@ -244,6 +246,7 @@ class MonitorNode(ListenerNode):
         self._batch = []
         self._shipped_m = m
         self._ship_at = (m // self._batch_ns + 1) * self._batch_ns
+        self._worker.poll()
 
     def _on_grant(self, msg) -> None:
         super()._on_grant(msg)
@@ -254,45 +257,25 @@ class MonitorNode(ListenerNode):
             if m >= self.horizon_ns:
                 self._ship(m)
 
+    def _poll_worker(self) -> None:
+        self._worker.poll()
+
     def _ack_from_worker(self, seq: int, upto: Dict[str, int]) -> None:
-        self._hand_over(("ack", upto))
+        if self.failed:
+            return
+        for p, t in upto.items():
+            if t > self._latest[p]:
+                self._latest[p] = t
+        self._update_progress()
 
     def _results_from_worker(self, seq: int, results: List[WindowResult]) -> None:
-        self._hand_over(("results", results))
+        if not self.failed:
+            for r in results:
+                self._publish_result(r)
 
     def _error_from_worker(self, text: str) -> None:
-        self._hand_over(("error", text))
-
-    def _hand_over(self, item) -> None:
-        """From the reader thread to the executor's: a task (the EventsExecutor has no
-        guard conditions; ``create_task`` is thread-safe and wakes its spin)."""
-        with self._inbox_lock:
-            self._inbox.append(item)
-        executor = self.executor
-        if executor is not None:
-            try:
-                executor.create_task(self._take_results)
-            except Exception:  # noqa: BLE001 - the executor is shut down: nothing is taken any more
-                pass
-
-    def _take_results(self) -> None:
-        while True:
-            with self._inbox_lock:
-                if not self._inbox:
-                    return
-                kind, payload = self._inbox.popleft()
-            if self.failed:
-                continue
-            if kind == "error":
-                self.fail(payload)
-            elif kind == "results":
-                for r in payload:
-                    self._publish_result(r)
-            else:
-                for p, t in payload.items():
-                    if t > self._latest[p]:
-                        self._latest[p] = t
-                self._update_progress()
+        if not self.failed:
+            self.fail(text)
 
     def destroy_node(self):
         if self._worker is not None:

@@ -48,6 +48,7 @@ import pickle
 import queue
 import signal
 import socket
+import struct
 import subprocess
 import sys
 import threading
@@ -71,10 +72,13 @@ Item = Tuple[str, int, bytes]
 class MonitorWorker:
     """A :class:`~mgs_monitor.monitor.ConditionMonitor` in a child process.
 
-    Pure of ROS (a pipe and a thread): :meth:`submit` sends a batch; from a
-    reader thread, ``on_ack(seq, upto)`` when the worker has taken batch
-    ``seq`` in, ``on_results(seq, results)`` when it has evaluated it (both
-    in order of ``seq``), ``on_error(text)`` once if it fails or dies.
+    Pure of ROS (a pipe, no thread): :meth:`submit` sends a batch; :meth:`poll`
+    takes what the worker has sent, without waiting, and calls, in the caller's
+    thread, ``on_ack(seq, upto)`` when the worker has taken batch ``seq`` in,
+    ``on_results(seq, results)`` when it has evaluated it (both in order of
+    ``seq``), ``on_error(text)`` once if it fails or dies.  No reader thread in
+    the twin's process: one cost the stepping thread 1.6 ms a send in cProfile
+    (load 11: the woken reader took the GIL and was preempted holding it).
 
     Parameters
     ----------
@@ -83,8 +87,7 @@ class MonitorWorker:
     noise : SensorNoise
         The sensor model at the monitor's input (:mod:`mgs_twin.diagnosis.monitoring`).
     on_ack, on_results, on_error : callables
-        Called from the reader thread (keep them short: hand over to the
-        executor's thread).
+        Called from :meth:`poll` (and :meth:`submit`, on a send that fails).
     max_lag_s : float
         How far the evaluation may lag the intake [s of simulated time]; 0
         acknowledges a batch only once evaluated.
@@ -113,12 +116,9 @@ class MonitorWorker:
         self._conn = Connection(a.detach())
         self._send_lock = threading.Lock()
         self._send(("init", monitor, noise, int(round(max_lag_s * 1e9)), end_ns))
-        self._reader = threading.Thread(target=self._read, name="monitor-worker-reader", daemon=True)
-        self._reader.start()
 
     def _send(self, msg) -> None:
-        with self._send_lock:
-            self._conn.send_bytes(pickle.dumps(msg, protocol=pickle.HIGHEST_PROTOCOL))
+        send_frame(self._conn, pickle.dumps(msg, protocol=pickle.HIGHEST_PROTOCOL))
 
     def submit(self, upto: Dict[str, int], items: Sequence[Item]) -> int:
         """Send one batch (messages in arrival order); returns its sequence number."""
@@ -129,13 +129,17 @@ class MonitorWorker:
             self._fail(f"the monitor's worker process is gone ({exc})")
         return self._seq
 
-    def _read(self) -> None:
+    def poll(self) -> None:
+        """Take every message the worker has sent so far (never waits)."""
+        conn = self._conn
         while True:
             try:
-                msg = pickle.loads(self._conn.recv_bytes())
+                if conn.closed or not conn.poll(0):
+                    return
+                msg = pickle.loads(conn.recv_bytes())
             except (EOFError, OSError):
                 if not self._closing:
-                    rc = self._proc.poll()
+                    rc = self._proc.poll() if self._proc is not None else None
                     self._fail("the monitor's worker process ended unexpectedly"
                                + (f" (exit code {rc})" if rc is not None else ""))
                 return
@@ -169,9 +173,24 @@ class MonitorWorker:
         except subprocess.TimeoutExpired:
             self._proc.kill()
             self._proc.wait()
-        self._reader.join(timeout=timeout_s)
         self._conn.close()
         self._proc = None
+
+
+def send_frame(conn: Connection, data: bytes) -> None:
+    """``conn.send_bytes(data)`` in one ``write`` (its 4-byte length and the data
+    together): ``send_bytes`` writes them apart above 16 KiB, and every write is a
+    point where a loaded machine takes the core from the stepping thread."""
+    if len(data) >= 0x7FFFFFFF:
+        conn.send_bytes(data)
+        return
+    view = memoryview(_LENGTH.pack(len(data)) + data)
+    fd = conn.fileno()
+    while view:
+        view = view[os.write(fd, view):]
+
+
+_LENGTH = struct.Struct("!i")
 
 
 def evaluate_batch(monitor, noise, items: Sequence[Item]) -> List[Any]:
