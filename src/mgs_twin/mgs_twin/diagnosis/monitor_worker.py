@@ -114,7 +114,6 @@ class MonitorWorker:
         finally:
             b.close()
         self._conn = Connection(a.detach())
-        self._send_lock = threading.Lock()
         self._send(("init", monitor, noise, int(round(max_lag_s * 1e9)), end_ns))
 
     def _send(self, msg) -> None:
