@@ -41,7 +41,7 @@ from mgs_monitor.monitor import ConditionMonitor, WindowResult
 from mgs_twin.wire.conversions import time_msg
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from mgs_twin.lockstep.protocol import DEFAULT_WINDOW_STEPS, ListenerNode
+from mgs_twin.lockstep.protocol import DEFAULT_WINDOW_STEPS, ListenerNode, steady_clock
 from mgs_twin.diagnosis.monitoring import DEFAULT_NOISE, MONITOR_PORTS, SensorNoise, default_monitor, feed
 
 #: QoS of monitor/indicators and /diagnostics (module docstring).
@@ -163,11 +163,26 @@ class DiagnosticsPacer:
 
 
 class MonitorNode(ListenerNode):
+    """The monitor as a lock-step listener (module docstring).
+
+    ``worker=False``: the monitor runs in this node, fed the port values one
+    message at a time on the executor's thread.  ``worker=True``: it runs in
+    a child process, fed the messages' CDR bytes in batches of
+    ``batch_steps`` exchange steps, off the stepping thread
+    (:mod:`mgs_twin.diagnosis.monitor_worker`); the node's progress is what
+    the worker has taken in, its evaluation at most ``max_lag_s`` of
+    simulated time behind (and complete at ``end_ns``, the run's end, when
+    given), and the windows, indicators and diagnosis are the same
+    (``self.monitor`` is then only the worker's initial copy: it is not fed).
+    """
+
     takes_values = True      # in the twin's process: the models' values, no decode
 
     def __init__(self, monitor: Optional[ConditionMonitor] = None, *, namespace: str = "mgs",
                  context=None, window_steps: int = DEFAULT_WINDOW_STEPS, dt_ns: int = 1_000_000,
-                 noise: SensorNoise = DEFAULT_NOISE):
+                 noise: SensorNoise = DEFAULT_NOISE, worker: bool = False,
+                 batch_steps: Optional[int] = None, max_lag_s: Optional[float] = None,
+                 end_ns: Optional[int] = None):
         super().__init__("monitor", MONITOR_PORTS, namespace=namespace, context=context,
                          window_steps=window_steps, dt_ns=dt_ns)
         self.monitor = default_monitor() if monitor is None else monitor
@@ -176,14 +191,98 @@ class MonitorNode(ListenerNode):
         self._ind_pub = self.create_publisher(ConditionIndicators, "monitor/indicators", MONITOR_QOS)
         self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", DIAGNOSTICS_QOS)
         self._diag_pacer = DiagnosticsPacer(DIAGNOSTIC_PERIOD_S)
+        self._worker = None
+        if worker:
+            from mgs_twin.diagnosis.monitor_worker import DEFAULT_BATCH_STEPS, DEFAULT_MAX_LAG_S, MonitorWorker
+            steps = DEFAULT_BATCH_STEPS if batch_steps is None else int(batch_steps)
+            if steps < 1:
+                raise ValueError(f"MonitorNode batch_steps = {batch_steps!r}: must be >= 1")
+            self.takes_values = False          # the bytes the recorder gets too (encoded once)
+            self._batch_ns = steps * dt_ns
+            self._batch: list = []
+            self._fed = {p: -1 for p in self.ports}
+            self._ship_at = 0
+            self._shipped_m = -1
+            self._worker = MonitorWorker(
+                self.monitor, noise, self._ack_from_worker, self._results_from_worker, self._error_from_worker,
+                max_lag_s=DEFAULT_MAX_LAG_S if max_lag_s is None else max_lag_s, end_ns=end_ns)
+            # what the worker sent is taken at every batch sent and every 2 ms (no thread:
+            # monitor_worker.MonitorWorker), so an answer the lock-step waits for is not late
+            self._poll_timer = self.create_timer(0.002, self._poll_worker, clock=steady_clock())
 
+    # -- in this process ---------------------------------------------------------
     def on_value(self, port: str, stamp_ns: int, value) -> None:
         feed(self.monitor, port, stamp_ns, value, self.noise)
         for r in self.monitor.poll():
-            self.results.append(r)
-            self._ind_pub.publish(indicators_msg(r))
-            self._publish_diagnostics(r)
+            self._publish_result(r)
 
+    def _publish_result(self, r: WindowResult) -> None:
+        self.results.append(r)
+        self._ind_pub.publish(indicators_msg(r))
+        self._publish_diagnostics(r)
+
+    # -- in the worker -------------------------------------------------------------
+    def matched(self) -> bool:
+        if self._worker is None:
+            return super().matched()
+        self._worker.poll()
+        return super().matched() and self._worker.ready.is_set()
+
+    def _receive(self, port: str, stamp_ns: int, data: bytes) -> None:
+        if self._worker is None:
+            super()._receive(port, stamp_ns, data)
+            return
+        if self.failed:
+            return
+        self._batch.append((port, stamp_ns, bytes(data)))
+        self._fed[port] = stamp_ns
+        m = min(self._fed.values())
+        # every batch_steps, and on reaching the horizon (the lock-step waits there)
+        if m >= self._ship_at or (m >= self.horizon_ns and self._shipped_m < self.horizon_ns):
+            self._ship(m)
+
+    def _ship(self, m: int) -> None:
+        self._worker.submit(self._fed, self._batch)
+        self._batch = []
+        self._shipped_m = m
+        self._ship_at = (m // self._batch_ns + 1) * self._batch_ns
+        self._worker.poll()
+
+    def _on_grant(self, msg) -> None:
+        super()._on_grant(msg)
+        # the participants can reach a horizon before this node hears of it (the LocalBus
+        # is ahead of the grant): then they wait there for what is still in the batch
+        if self._worker is not None and self._batch and not self.failed:
+            m = min(self._fed.values())
+            if m >= self.horizon_ns:
+                self._ship(m)
+
+    def _poll_worker(self) -> None:
+        self._worker.poll()
+
+    def _ack_from_worker(self, seq: int, upto: Dict[str, int]) -> None:
+        if self.failed:
+            return
+        for p, t in upto.items():
+            if t > self._latest[p]:
+                self._latest[p] = t
+        self._update_progress()
+
+    def _results_from_worker(self, seq: int, results: List[WindowResult]) -> None:
+        if not self.failed:
+            for r in results:
+                self._publish_result(r)
+
+    def _error_from_worker(self, text: str) -> None:
+        if not self.failed:
+            self.fail(text)
+
+    def destroy_node(self):
+        if self._worker is not None:
+            self._worker.close()
+        return super().destroy_node()
+
+    # -- /diagnostics ----------------------------------------------------------------
     def _publish_diagnostics(self, r: WindowResult) -> None:
         """``/diagnostics`` at about 1 Hz (module docstring; :class:`DiagnosticsPacer`)."""
         due = self._diag_pacer.add(r)
