@@ -224,7 +224,16 @@ def test_live_run_over_foxglove(domain_id):
                     msg = json.loads(await asyncio.wait_for(ws.recv(), 60))
                     if msg["op"] == "advertise":
                         channels.update({c["topic"]: c for c in msg["channels"]})
-                await asyncio.sleep(1.0)        # mid-run: the run is paced to the wall clock
+                # mid-run: wait until /clock (the server's Time frames) is 1 s into the run; the
+                # run's start (its participants, the monitor's worker process) can take a
+                # while after the topics are advertised, and at t = 0 the motor is at rest
+                while time.monotonic() < deadline:
+                    try:
+                        raw = await asyncio.wait_for(ws.recv(), 1.0)
+                    except asyncio.TimeoutError:
+                        continue
+                    if isinstance(raw, bytes) and raw[0] == 0x02 and struct.unpack_from("<Q", raw, 1)[0] >= 10**9:
+                        break
                 await ws.send(json.dumps({"op": "subscribe", "subscriptions": [
                     {"id": 7, "channelId": channels[STATE]["id"]}]}))
                 frames = []
