@@ -1,4 +1,6 @@
-# A denser healthy reference than the shipped 3 x 3 grid (for `mgs diagnose --baseline FILE`):
+# A 5 x 5 healthy reference with one crack ladder (for `mgs diagnose --baseline FILE`), an example
+# of a baseline study; denser than the 3 x 3 grid shipped until 2026-12, coarser than today's shipped
+# 8 x 9 grid with ladders at 9 points (ros2_ws/studies/baseline.yaml):
 # 5 speeds x 5 loads x 3 noise seeds plus the crack ladder, 87 runs of 3 s
 # (~1-2 min on 2 free cores: 0.5 s of CPU per simulated second; bench/study.py).
 #   mgs study ros2_ws/studies/baseline_dense.yaml --out build/studies/baseline_dense
