@@ -236,9 +236,12 @@ def test_twin_follows_the_rigs_operating_point(domain_id):
     schedules both (from the rig's measured brake torque and speed reference) and its
     predicted coupling torque and speed follow."""
     from mgs_twin.live.bridge import run_live
-    emu = _emulator(domain_id, "--load-step", "2.5:8", "--speed-step", "4:1200", "--duration", 40)
+    # the steps at 9 and 11 s of the emulator's time: the live twin is up only after the rig came
+    # up, its monitor's first windows (up to 3 s) and its own start; with steps at 2.5 and 4 s a
+    # fresh-clone CI run started it after the speed step (taken as the initial point: no event)
+    emu = _emulator(domain_id, "--load-step", "9:8", "--speed-step", "11:1200", "--duration", 40)
     try:
-        rep = run_live(load_rig_config(), record=False, duration_s=5.0, domain_id=domain_id, wait_s=20,
+        rep = run_live(load_rig_config(), record=False, duration_s=12.0, domain_id=domain_id, wait_s=20,
                        log=lambda s: None)
     finally:
         _stop(emu)
