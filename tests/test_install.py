@@ -60,9 +60,9 @@ def test_non_editable_install_runs_and_diagnoses_from_another_directory(tmp_path
                     ignore=shutil.ignore_patterns("*.egg-info", "build", "__pycache__", "test"))
     shutil.copytree(ROOT / "ros2_ws", src / "ros2_ws")
     wheels = tmp_path / "wheels"
-    for p in PACKAGES:
-        _run([sys.executable, "-m", "pip", "wheel", "-q", "--no-deps", "--no-build-isolation", "-w", wheels,
-              src / "src" / p], cwd=tmp_path, env=dict(os.environ), timeout=120, what=f"building the {p} wheel")
+    _run([sys.executable, "-m", "pip", "wheel", "-q", "--no-deps", "--no-build-isolation", "-w", wheels,
+          *(src / "src" / p for p in PACKAGES)], cwd=tmp_path, env=dict(os.environ), timeout=300,
+         what="building the wheels")
     built = sorted(w.name for w in wheels.glob("*.whl"))
     assert [w.split("-")[0] for w in built] == sorted(PACKAGES), built
 
@@ -72,7 +72,10 @@ def test_non_editable_install_runs_and_diagnoses_from_another_directory(tmp_path
          cwd=tmp_path, env=_clean_env(venv, tmp_path), timeout=120, what="creating the venv")
     env = _clean_env(venv, tmp_path)
     py = venv / "bin" / "python"
-    _run([py, "-m", "pip", "install", "-q", "-c", ROOT / "ros2_ws" / "constraints.txt", *sorted(wheels.glob("*.whl"))],
+    # --no-compile: a module is byte-compiled when it is first imported instead of all of the
+    # dependencies' thousands at install (what is installed is the same): pip install of this
+    # wheel set 94 -> 64 s at load 7-8 on the 2-core machine
+    _run([py, "-m", "pip", "install", "-q", "--no-compile", "-c", ROOT / "ros2_ws" / "constraints.txt", *sorted(wheels.glob("*.whl"))],
          cwd=tmp_path, env=env, timeout=600, what="pip install of the wheels")
     # 3. the built mgs_interfaces, installed into the venv's prefix as scripts/setup.sh installs it
     _run(["cmake", "--install", INTERFACES_BUILD, "--prefix", venv], cwd=tmp_path, env=env, timeout=120,

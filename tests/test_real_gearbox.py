@@ -43,3 +43,27 @@ def test_the_verdicts_do_not_depend_on_the_nominal_sample_rate(tmp_path):
         (b.false_alarms, b.detected, b.healthy_windows, b.broken_windows)
     np.testing.assert_allclose(a.broken_scores, b.broken_scores, rtol=1e-9)
     np.testing.assert_allclose(a.healthy_scores, b.healthy_scores, rtol=1e-9)
+
+
+def test_mgs_diagnose_gives_each_recording_a_run_verdict_against_a_reference_of_other_loads(tmp_path):
+    """As a user would: ``mgs bag import``, ``mgs baseline learn`` on the healthy 0 % and 90 %
+    loads, ``mgs diagnose`` of recordings at loads the reference never saw (interpolated in
+    load). The run verdict is the level most windows hold: OK for the healthy files (measured
+    2 % and 0 % of windows flagged), WARN or ERROR for the broken tooth (96 % and 74 %)."""
+    import json
+
+    from mgs_twin.cli import main
+    names = ("h30hz0", "h30hz90", "h30hz30", "h30hz60", "b30hz30", "b30hz60")
+    for n in names:
+        assert main(["bag", "import", str(DATA / f"{n}.csv.gz"), "--rig", "spectraquest", "--load",
+                     n.split("hz")[1], "-o", str(tmp_path / n)]) == 0
+    ref = tmp_path / "ref.json"
+    assert main(["baseline", "learn", str(tmp_path / "h30hz0"), str(tmp_path / "h30hz90"), "-o", str(ref)]) == 0
+    for n in names[2:]:
+        assert main(["diagnose", str(tmp_path / n), "--baseline", str(ref), "--no-figures"]) == 0
+        rep = json.loads((tmp_path / n / "report.json").read_text())
+        flagged = (rep["counts"]["WARN"] + rep["counts"]["ERROR"]) / sum(rep["counts"].values())
+        if n.startswith("h"):
+            assert rep["verdict"] == "OK" and flagged <= 0.05, (n, rep["counts"])
+        else:
+            assert rep["verdict"] in ("WARN", "ERROR") and flagged >= 0.6, (n, rep["counts"])

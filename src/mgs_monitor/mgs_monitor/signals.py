@@ -20,7 +20,11 @@ from __future__ import annotations
 from typing import Iterable, Sequence, Tuple
 
 import numpy as np
-import scipy.signal
+
+# scipy.signal is imported where it is used (amplitude_spectrum, welch_psd): it costs
+# ~1.1 s (idle) to ~6 s (loaded 2-core machine) to import, and the twin's monitor, which
+# imports this module in its worker process at every run, needs neither (its spectra are
+# FFTs of the angle-resampled record; amplitude_spectrum only for a report's figure).
 
 __all__ = [
     "amplitude_spectrum",
@@ -55,6 +59,7 @@ def amplitude_spectrum(x: np.ndarray, fs: float, window: str = "hann") -> Tuple[
     x = np.asarray(x, dtype=float)
     if x.ndim != 1 or x.size < 2:
         raise ValueError(f"amplitude_spectrum: x must be 1-D with >= 2 samples, got shape {x.shape}")
+    import scipy.signal
     w = scipy.signal.get_window(window, x.size, fftbins=True)
     spec = np.fft.rfft(w * x)
     a = 2.0 * np.abs(spec) / w.sum()
@@ -73,6 +78,7 @@ def welch_psd(x: np.ndarray, fs: float, nperseg: int = 4096,
     """
     x = np.asarray(x, dtype=float)
     nperseg = int(min(nperseg, x.size))
+    import scipy.signal
     return scipy.signal.welch(x, fs=fs, window=window, nperseg=nperseg)
 
 

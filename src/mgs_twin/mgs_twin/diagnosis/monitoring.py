@@ -243,7 +243,7 @@ def summarize(results: List[WindowResult], current_map: bool = True) -> str:
         est = run_crack_estimate(steady)
         if est is not None:
             gear = majority_level([r.diagnosis.levels.get("gear mesh", "UNKNOWN") for r in steady])
-            note = ("" if gear in ("WARN", "ERROR") else
+            note = ("" if gear in ("WARN", "ERROR") or round(est, 2) == 0.0 else
                     f"; not significant: gear mesh {gear} over the run, and healthy runs can read"
                     " this much off the reference's points (docs/design.md, \"The diagnosis off the grid\")")
             lines.append(f"  crack estimate: {est:.2f} of the pinion tooth root (median over the steady "

@@ -59,6 +59,7 @@ import numpy as np
 from mgs_monitor.diagnosis import ERROR, OK, UNKNOWN, WARN
 from mgs_monitor.indicators import FAULT_PREFIXES
 
+from mgs_twin.diagnosis.monitoring import majority_level
 from mgs_twin.rig.config import RigConfig
 from .analysis import AnalysisParams, RigWindow, analyse, base_name
 from .recording import read_rig_bag
@@ -411,6 +412,7 @@ def diagnose_rig_bag(bag_dir: Path, rig: RigConfig, reference: Path, *, channel:
     windows, track, notes = analyse(rec, rig, ch, params, t_from, t_to)
     verdicts = diagnose_windows(windows, ref, rig)
     counts = {lv: sum(v.level == lv for v in verdicts) for lv in (OK, WARN, ERROR, UNKNOWN)}
+    verdict = majority_level([v.level for v in verdicts])
     tops: Dict[str, int] = {}
     for v in verdicts:
         if v.level in (WARN, ERROR):
@@ -419,7 +421,7 @@ def diagnose_rig_bag(bag_dir: Path, rig: RigConfig, reference: Path, *, channel:
               "sample_rate": rec.fs, "sample_rate_source": rec.metadata.get("sample_rate_source", ""),
               "speed": {"method": track.method, "samples_per_rev": track.samples_per_rev,
                         "note": track.note},
-              "notes": notes, "counts": counts, "deciding_indicators": tops,
+              "notes": notes, "verdict": verdict, "counts": counts, "deciding_indicators": tops,
               "windows": [{"t_start_s": v.t_start_s, "t_end_s": v.t_end_s, "level": v.level, "reason": v.reason,
                            "score": v.score, "limit_warn": v.limit_warn, "top": v.top, "suspect": v.suspect, "levels_note": v.levels_note,
                            "indicators": v.indicators} for v in verdicts]}
@@ -434,6 +436,8 @@ def diagnose_rig_bag(bag_dir: Path, rig: RigConfig, reference: Path, *, channel:
     log(f"rig bag {rec.bag} ({rig.name}, channel {ch}): {n} windows of {params.revolutions} revolutions; "
         f"gear mesh OK {counts[OK]}, WARN {counts[WARN]}, ERROR {counts[ERROR]}, UNKNOWN {counts[UNKNOWN]}"
         + (f" ({100 * flagged / n:.0f} % flagged)" if n else ""))
+    log(f"  run verdict: gear mesh {verdict} (the level most windows hold: "
+        + ", ".join(f"{lv} {c}" for lv, c in counts.items() if c) + ")")
     log(f"  speed: {track.note}")
     for nt in notes[1:]:
         log(f"  not analysed: {nt}")
