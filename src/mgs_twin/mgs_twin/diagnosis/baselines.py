@@ -131,12 +131,6 @@ def monitored_batch_run(scenario: Scenario, monitor: ConditionMonitor,
     return results
 
 
-def _steady(results: List[WindowResult]) -> List[WindowResult]:
-    """Valid windows at a steady operating point (monitoring.steady_windows: the transient
-    ones are not baseline material)."""
-    return steady_windows(results)
-
-
 def sweep(out_dir: Path, speeds_rpm: Sequence[float] = GRID_RPM, loads_nm: Sequence[float] = GRID_NM,
           depths: Sequence[float] = DEPTHS, duration_s: float = 3.0,
           ladder_rpm: Sequence[float] = LADDER_RPM, ladder_nm: Sequence[float] = LADDER_NM,
@@ -153,18 +147,18 @@ def sweep(out_dir: Path, speeds_rpm: Sequence[float] = GRID_RPM, loads_nm: Seque
     grid's at that point when it is a grid point, else a run of its own); the calibration
     is :func:`write_tables`'s.
     """
-    def steady_windows(sp, ld, d):
+    def windows_at(sp, ld, d):
         res: List[WindowResult] = []
         for seed in seeds:
             mon = ConditionMonitor(MonitorParams())
-            res += _steady(monitored_batch_run(operating_scenario(sp, ld, d, duration_s, seed), mon, SETTLE_S))
+            res += steady_windows(monitored_batch_run(operating_scenario(sp, ld, d, duration_s, seed), mon, SETTLE_S))
         return res
 
     samples: Dict[Tuple[float, float], List[Dict[str, float]]] = {}
     units: Dict[str, str] = {}
     for sp in speeds_rpm:
         for ld in loads_nm:
-            res = steady_windows(sp, ld, 0.0)
+            res = windows_at(sp, ld, 0.0)
             log(f"healthy {sp:g} rpm, {ld:g} N*m: {len(res)} steady windows over {len(seeds)} seeds")
             samples[(sp * RPM_TO_RAD_S, ld)] = [r.indicators for r in res]
             for r in res:
@@ -176,7 +170,7 @@ def sweep(out_dir: Path, speeds_rpm: Sequence[float] = GRID_RPM, loads_nm: Seque
             for d in depths:
                 if d == 0.0 and (sp * RPM_TO_RAD_S, ld) in samples:
                     continue
-                res = steady_windows(sp, ld, d)
+                res = windows_at(sp, ld, d)
                 log(f"crack {d:g} at {sp:g} rpm, {ld:g} N*m: {len(res)} windows")
                 by_depth[d] = [r.indicators for r in res]
     return write_tables(out_dir, samples, units, ladders, seeds, duration_s, log)

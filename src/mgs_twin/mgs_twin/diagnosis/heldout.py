@@ -35,6 +35,8 @@ from typing import Callable, Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 
+from .monitoring import majority_level, steady_windows
+
 #: The envelope: speed reference [rpm] (300 up to the speed loop's max_speed, 1500 rpm) and
 #: brake torque [N*m] (the brake's range up to 10 N*m, from 0.5: an unloaded mesh rattles in
 #: its backlash, a regime the monitor's indicators are not made for).
@@ -90,7 +92,6 @@ class HeldoutRun:
     @property
     def verdict(self) -> str:
         """The gear-mesh level most steady windows hold (monitoring.majority_level)."""
-        from .monitoring import majority_level
         return majority_level(self.levels)
 
     @property
@@ -105,11 +106,11 @@ def run_one(rpm: float, load: float, crack: float, seed: int, windows: int = 4,
     """One run of the batch twin with the monitor of ``mgs run`` (the shipped reference, or the
     one in folder ``baselines``), its steady windows' gear-mesh levels and crack estimates."""
     from mgs_monitor.monitor import ConditionMonitor, MonitorParams
-    from .baselines import _steady, load_shipped, monitored_batch_run, operating_scenario
+    from .baselines import load_shipped, monitored_batch_run, operating_scenario
     table, cals = load_shipped(None if baselines is None else Path(baselines))
     mon = ConditionMonitor(MonitorParams(), baseline=table, calibrations=cals)
     dur = run_duration(rpm, windows)
-    st = _steady(monitored_batch_run(operating_scenario(rpm, load, crack, dur, seed), mon))
+    st = steady_windows(monitored_batch_run(operating_scenario(rpm, load, crack, dur, seed), mon))
     return HeldoutRun(rpm, load, crack, seed, [r.diagnosis.levels.get(GEAR, "UNKNOWN") for r in st],
                       [r.diagnosis.crack_estimate for r in st], dur)
 

@@ -37,6 +37,8 @@ import json
 import os
 from typing import Any, Dict, List, Optional, Tuple
 
+from mgs_twin.diagnosis.monitoring import is_steady
+
 from .design import RunSpec, monitor_params, scenario_of
 
 #: Environment variable: a file to which every run appends "started <index> <key> <pid>"
@@ -58,12 +60,6 @@ def _log_start(run: RunSpec) -> None:
             os.write(fd, f"started {run.index} {run.key} {os.getpid()}\n".encode())
         finally:
             os.close(fd)
-
-
-def is_steady(result) -> bool:
-    """Valid and not transient (``diagnosis.monitoring.is_steady``, what a baseline takes)."""
-    from mgs_twin.diagnosis.monitoring import is_steady as steady
-    return steady(result)
 
 
 def simulate(run: RunSpec, bag_dir: Optional[str] = None) -> Tuple[List[Any], int]:
