@@ -21,12 +21,13 @@ NODE = Path(__file__).resolve().parent / "nodes" / "misbehaving_controller.py"
 SIM = ["--ros-args", "-p", "use_sim_time:=true"]
 
 
-def start(mgs_twin, mode, after=0.01, trigger="timer", ros_args=SIM, **options):
+def start(mgs_twin, mode, after=0.01, trigger="timer", ros_args=SIM, node_args=(), **options):
     decl = OrdinaryNode(node="misbehaving_controller", inputs=("drivetrain",), trigger=trigger)
     options = {"record": False, **options}
     twin = mgs_twin("default", replace={"controller": decl},
                     physics="trivial", ports=("command",), duration_s=0.5, **options)
-    twin.spawn("controller", [sys.executable, str(NODE), "--mode", mode, "--after", str(after), *ros_args])
+    twin.spawn("controller", [sys.executable, str(NODE), "--mode", mode, "--after", str(after), *node_args,
+                              *ros_args])
     return twin
 
 
@@ -39,18 +40,26 @@ def test_a_well_behaved_node_steps_on_clock(mgs_twin):
     assert twin.gateway.steps_released == 49              # steps 1..49 (step 0 is the initial output)
 
 
-@pytest.mark.xfail(strict=False, reason="known race (docs/external-nodes.md, /clock resend): a /clock "
-                   "sample re-sent while the node was slow can reach it after it answered and wake it "
-                   "on the next step's /clock before that step's inputs; seen once in a fresh-clone CI "
-                   "run at load ~1.5 (the answer after the slow step on the slow step's input)")
-def test_a_node_slow_for_one_step_still_answers_each_step_on_its_inputs(mgs_twin):
-    # 0.5 s of wall time in its step at t = 20 ms: the twin re-sends /clock meanwhile (the same time:
-    # its timer does not fire twice), and every answer is still on the inputs of its step
-    twin = start(mgs_twin, "slow", after=0.02)
+@pytest.mark.parametrize("after, count", [(0.001, 1), (0.02, 1), (0.01, 8)],
+                         ids=["first step", "one step", "eight steps"])
+def test_a_node_slow_for_some_steps_still_answers_each_step_on_its_inputs(mgs_twin, after, count):
+    # 0.3 s of wall time in its steps from t = after, every 4th step: the answer after each slow step is
+    # still on the inputs of its step.  Before its first answer the twin re-sends /clock (the node's
+    # reader may not have matched yet), and the release after a re-sent /clock waits for the inputs to
+    # be acknowledged (then 50 ms) before its /clock; after the first answer it never re-sends.  Before,
+    # a /clock re-sent to a node slow for one step after its first answer was still unread when it
+    # answered, and its next answer was on the slow step's inputs (CI: twice; 2 runs in 3 here with 8
+    # slow steps: docs/external-nodes.md)
+    twin = start(mgs_twin, "slow", after=after,
+                 node_args=["--slow-s", "0.3", "--slow-count", str(count), "--slow-every", "4"])
     twin.run_until(0.06)
     cmd = twin.collect("command", 0.0, 0.06)
     # the command stamped t_{k+1} is the node's answer at t_k: the stamp of the state it held [ms]
     assert list(cmd["iq_ref"][2:]) == pytest.approx([float(k) for k in range(1, 60)], abs=1e-9)
+    if after < 0.002:
+        assert twin.gateway.resends >= 1
+    else:
+        assert twin.gateway.resends == 0
 
 
 @pytest.mark.parametrize("mode, pattern", [

@@ -10,8 +10,9 @@
 * ``now``: a subscription-driven node stamping with ``now()`` (correct when
   declared ``trigger="message"``);
 * ``slow``: answers with the stamp of the drivetrain state it holds [ms] as its
-  command, and takes 0.5 s of wall time over its step at ``--after`` (the twin
-  re-sends ``/clock`` meanwhile).
+  command, and takes ``--slow-s`` (0.5 s) of wall time over its step at ``--after``
+  and, with ``--slow-count`` N > 1, at every ``--slow-every``-th step after it, N
+  slow steps in all.
 """
 from __future__ import annotations
 
@@ -28,9 +29,10 @@ from mgs_interfaces.msg import CurrentReference, DrivetrainState
 
 
 class Misbehaving(Node):
-    def __init__(self, mode: str, after_s: float):
+    def __init__(self, mode: str, after_s: float, slow_s: float = 0.5, slow_count: int = 1, slow_every: int = 5):
         super().__init__("misbehaving_controller")
         self.mode, self.after_ns = mode, int(after_s * 1e9)
+        self.slow_s, self.slow_left, self.slow_every = slow_s, slow_count, slow_every
         self.pub = self.create_publisher(CurrentReference, "/mgs/controller/command", 10)
         if mode == "now":
             self.create_subscription(DrivetrainState, "/mgs/gearbox/state", self.on_state, 10)
@@ -38,7 +40,7 @@ class Misbehaving(Node):
             self.create_subscription(DrivetrainState, "/mgs/gearbox/state", self.on_input, 10)
             self.create_timer(0.001, self.on_timer)
         self.input_ns = 0
-        self.slowed = False
+        self.next_slow_ns = self.after_ns
 
     def on_input(self, msg):
         self.input_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
@@ -55,9 +57,10 @@ class Misbehaving(Node):
     def on_timer(self):
         t = self.get_clock().now().nanoseconds
         if self.mode == "slow":
-            if t >= self.after_ns and not self.slowed:
-                self.slowed = True
-                time.sleep(0.5)
+            if self.slow_left and t >= self.next_slow_ns:
+                self.slow_left -= 1
+                self.next_slow_ns = t + self.slow_every * 1_000_000      # steps of 1 ms
+                time.sleep(self.slow_s)
             self.send(t, value=self.input_ns * 1e-6)
             return
         if t < self.after_ns:
@@ -82,9 +85,12 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--mode", required=True, choices=["stale", "twice", "silent", "hang", "die", "now", "ok", "slow"])
     ap.add_argument("--after", type=float, default=0.01)
+    ap.add_argument("--slow-s", type=float, default=0.5)
+    ap.add_argument("--slow-count", type=int, default=1)
+    ap.add_argument("--slow-every", type=int, default=5)
     args, ros_args = ap.parse_known_args(argv)
     rclpy.init(args=[sys.argv[0], *ros_args])
-    node = Misbehaving(args.mode, args.after)
+    node = Misbehaving(args.mode, args.after, args.slow_s, args.slow_count, args.slow_every)
     try:
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):

@@ -184,14 +184,16 @@ class SimTimeGateway(Node):
     """
 
     def __init__(self, nodes: Mapping[str, OrdinaryNode], bus: LocalBus, dt_ns: int, end_ns: int, *,
-                 namespace: str = "mgs", context=None, clock_resend_s: float = 0.2):
+                 namespace: str = "mgs", context=None, clock_resend_s: float = 0.2,
+                 resend_settle_s: float = 0.05):
         super().__init__("sim_time_gateway", namespace=namespace, context=context)
         self.decls = dict(nodes)
         self.dt_ns, self.end_ns = dt_ns, end_ns
         self.bridges: Dict[str, BridgeNode] = {}
         self.failed = False
         self.released_k = 0
-        self.clock_resend_s = clock_resend_s
+        self.clock_resend_s = clock_resend_s      # [s wall] (before a node's first answer only: _tick)
+        self.resend_settle_s = resend_settle_s    # [s wall] (_settle_after_resend)
         self._clock_pub = self.create_publisher(ClockMsg, "/clock", CLOCK_QOS)
         self._ns = "/" + namespace.strip("/")
         qos = data_qos()
@@ -223,6 +225,9 @@ class SimTimeGateway(Node):
         self._released_at = 0.0
         self._resent_at = 0.0
         self._first_acked = False
+        self._answered: set = set()          # ordinary nodes that have answered a step of this run
+        self._resent = False                 # /clock was re-sent in the step being waited for
+        self.resends = 0                     # /clock samples re-sent over the run
         self.own_nodes: set = set()          # fully qualified names of the twin's nodes (not ordinary)
         self.steps_released = 0
         self.wait_s = 0.0                    # wall time spent waiting for the nodes' outputs
@@ -346,6 +351,8 @@ class SimTimeGateway(Node):
             for pub in self._scalar_pubs.values():
                 pub.wait_for_all_acked(Duration(seconds=2.0))
             self._first_acked = True
+        if self._resent:
+            self._settle_after_resend()
         for kk in range(k, last + 1):
             self._clock_pub.publish(clock_cdr(kk * self.dt_ns))
         self._send(self._after_clock, t_due)
@@ -353,6 +360,25 @@ class SimTimeGateway(Node):
         self.steps_released += last - k + 1
         if self.trace is not None:
             self.trace.append(self._released_at)
+
+    def _settle_after_resend(self) -> None:
+        """Before the ``/clock`` of a step that follows a re-sent ``/clock``: wait until the
+        inputs just sent are in the nodes' readers (acknowledged), then ``resend_settle_s``.
+
+        A node that was slow (not deaf) over the re-sent step holds that sample unread when it
+        answers; its executor's next wait wakes on it at once.  Were the next ``/clock`` to reach
+        the node before that wait's ``/clock`` callback takes the sample (the reader keeps the
+        newest only), the node's time would move on in a wait whose ready set lacks the inputs
+        sent just before, and its timer (handled before subscriptions) would fire on the inputs
+        of the previous step.  With this wait between the inputs and the ``/clock``, that needs
+        the node's executor to stall for longer than ``resend_settle_s`` between returning from
+        a wait and taking the sample.  It happens at most once per run: the gateway re-sends
+        only before each node's first answer (:meth:`_tick`).
+        """
+        self._resent = False
+        for p in self._before_clock:
+            self._pubs[p].wait_for_all_acked(Duration(seconds=2.0))
+        time.sleep(self.resend_settle_s)
 
     def _hold(self, name: str, k: int) -> bool:
         """Offer node ``name``'s bridge its last outputs for the steps after its step k up to its
@@ -403,6 +429,7 @@ class SimTimeGateway(Node):
             self._accepted[(name, port)] = stamp
             if len(self._got[name]) == len(decl.outputs):
                 self._last[name] = dict(self._got[name])
+                self._answered.add(name)
                 self.wait_s += time.monotonic() - self._released_at
                 bridge = self.bridges[name]
                 try:
@@ -476,10 +503,16 @@ class SimTimeGateway(Node):
             self.fail(name, f"{self.label(name)} published nothing on {', '.join(missing)} for the step at "
                             f"t = {t * 1e-9:.6f} s within {d.step_timeout_s:g} s of wall time ({alive}; "
                             f"it hangs, stopped publishing, or does not run on /clock)")
-        elif now - self._resent_at > self.clock_resend_s:
-            # /clock is best-effort for rclpy's reader: a lost sample is sent again (same time: no jump)
+        elif now - self._resent_at > self.clock_resend_s and any(n not in self._answered for n in waiting):
+            # /clock is best-effort for rclpy's reader, and before its first answer a node's reader may
+            # not have matched our writer yet (discovery): that sample is sent again (same time: no
+            # jump).  Never after a node's first answer: the lock-step keeps at most a few samples in
+            # flight, which a matched reader on one host does not lose, and a node that is merely slow
+            # would find the re-sent sample unread after it answers, the race of _settle_after_resend.
             self._clock_pub.publish(clock_cdr(t))
             self._resent_at = now
+            self._resent = True
+            self.resends += 1
 
     def fail(self, name: str, message: str) -> None:
         if self.failed:
