@@ -87,7 +87,11 @@ playing as before, and the clock jumps to the time (a timed ``/clock`` with
 the target time is published before the service answers).  Once playback has ended (no ``--loop``) the player is
 gone and a seek answers false.  No message older than the target is published
 after the service has answered: messages are published under the same lock
-the services take.
+the services take.  The clock holds at the target until the player has
+(re)opened the bag there and holds its first message (tens of ms; more on a
+loaded machine or a big bag), as at the start of the playback and of each
+loop: it then runs on from the target, so ``/clock`` does not jump past the
+messages while they are read, and the first message is not late.
 
 When ``/clock`` is published by the player (``--clock`` or
 ``--clock-topics-all``) the bag's own ``/clock`` topic is not replayed, so
@@ -245,18 +249,21 @@ class PlayOptions:
 class PlaybackClock:
     """Bag time as a function of wall (steady) time: ``bag = anchor + rate * (wall - wall0)``.
 
-    Pausing freezes it; :meth:`jump` moves it (play_next, seek, loop).  Thread-safe
+    Pausing freezes it; :meth:`jump` moves it (play_next, seek, loop); :meth:`hold`
+    freezes it apart from pausing while the player reads the bag anew at a position
+    (seek, start, loop), :meth:`release` lets it run on from there.  Thread-safe
     through the player's condition variable (callers hold it).
     """
 
     def __init__(self, start_ns: int, rate: float, paused: bool = False):
         self.rate = float(rate)
         self.paused = paused
+        self.held = False
         self._anchor_ns = int(start_ns)
         self._wall0 = time.monotonic_ns()
 
     def now(self) -> int:
-        if self.paused:
+        if self.paused or self.held:
             return self._anchor_ns
         return self._anchor_ns + int((time.monotonic_ns() - self._wall0) * self.rate)
 
@@ -278,9 +285,21 @@ class PlaybackClock:
             self.jump(self._anchor_ns)
             self.paused = False
 
+    def hold(self) -> None:
+        """Freeze at the current time until :meth:`release` (pausing is apart)."""
+        if not self.held:
+            self.jump(self.now())
+            self.held = True
+
+    def release(self) -> None:
+        """Run on from the time held (at once, unless paused)."""
+        if self.held:
+            self.jump(self._anchor_ns)
+            self.held = False
+
     def wall_until(self, bag_ns: int) -> float:
-        """Wall seconds until the clock reaches ``bag_ns`` (inf when paused)."""
-        if self.paused:
+        """Wall seconds until the clock reaches ``bag_ns`` (inf when paused or held)."""
+        if self.paused or self.held:
             return math.inf
         return (bag_ns - self.now()) / self.rate * 1e-9
 
@@ -510,6 +529,7 @@ class Player(Node):
             target = max(int(bag_ns), self.start_ns)
             self._seek_ns = target
             self.clock.jump(target)
+            self.clock.hold()             # until the playback thread holds the first message there
             if self.options.clock_hz is not None:   # a timed /clock shows the jump at once
                 self._publish_clock(target)
                 self._next_tick = time.monotonic() + 1.0 / self.options.clock_hz
@@ -650,6 +670,8 @@ class Player(Node):
         while not self._stop:
             if self._seek_ns is not None:
                 return "seek"
+            # the first message of a new reading is in hand: the clock runs on from its position
+            self.clock.release()
             if self.clock.paused and self._next_requests:
                 self._next_requests -= 1
                 self.clock.jump(t_ns)
@@ -688,6 +710,7 @@ class Player(Node):
         with self._cond:
             if self._seek_ns is None:        # a seek before the start holds
                 self.clock.jump(self.start_ns)
+            self.clock.hold()                # until the first message is read (_wait_until)
             pos = self._take_seek() if self._seek_ns is not None else self.start_ns
         each = self.options.clock_each_message
         try:
@@ -732,6 +755,7 @@ class Player(Node):
                     return rep
                 with self._cond:
                     self.clock.jump(self.start_ns)
+                    self.clock.hold()
                     pos = self.start_ns
         finally:
             rep.wall_s = time.monotonic() - t0
