@@ -253,3 +253,174 @@ def test_interrupted_run_ends_without_a_traceback_and_keeps_its_bag(sig, code, w
     assert "[FATAL]" not in run.text and "Error occurred at" not in run.text, run.text   # not raised in a callback
     assert "keeps what was recorded" in run.text
     assert _bag_opens(tmp_path / "bag", capfd) == "intact"
+
+
+# -- the one-process run (`mgs run`'s default): its monitor's worker, and the whole twin ---------------
+
+#: the recorder's promise (mgs_twin.recording.recorder, "Bounded loss"): every message accepted more than
+#: 0.75 s of wall time ago is on disk; the margin is for a loaded 2-core machine (the flush timer's
+#: thread is the twin's, which may wait that long for a core)
+FLUSHED_WITHIN_S = 0.75
+FLUSH_MARGIN_S = 0.5
+PER_STEP_TOPICS = ("/mgs/controller/command", "/mgs/motor/state", "/mgs/gearbox/state", "/mgs/gearbox/vibration")
+
+
+class ClockWatch:
+    """The twin's /clock (the coordinator's: the least progress of all its participants, the
+    recorder's among them, so every per-step message up to it had reached the recorder), seen from
+    this process in its own ROS context, with the wall time each arrived."""
+
+    def __init__(self, domain: int):
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+        from rosgraph_msgs.msg import Clock
+
+        self.ctx = rclpy.Context()
+        rclpy.init(context=self.ctx, domain_id=domain)
+        self.node = rclpy.create_node("clock_watch", context=self.ctx)
+        self.seen: List[Tuple[float, int]] = []
+        self.node.create_subscription(
+            Clock, "/clock", lambda m: self.seen.append((time.monotonic(), m.clock.sec * 10**9 + m.clock.nanosec)),
+            100)
+        self.ex = SingleThreadedExecutor(context=self.ctx)
+        self.ex.add_node(self.node)
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._spin, daemon=True)
+        self._thread.start()
+
+    def _spin(self) -> None:
+        while not self._stop.is_set():
+            self.ex.spin_once(timeout_sec=0.05)
+
+    def last(self) -> int:
+        """The latest simulated time seen [ns] (-1: none)."""
+        return self.seen[-1][1] if self.seen else -1
+
+    def rate(self, over_s: float = 2.0) -> float:
+        """Simulated seconds per wall second over the last ``over_s`` of wall time."""
+        w1, t1 = self.seen[-1]
+        w0, t0 = next((w, t) for w, t in self.seen if w >= w1 - over_s)
+        return (t1 - t0) * 1e-9 / (w1 - w0) if w1 > w0 else 0.0
+
+    def close(self) -> None:
+        self._stop.set()
+        self._thread.join(timeout=5)
+        self.ex.shutdown()
+        self.node.destroy_node()
+        import rclpy
+        rclpy.shutdown(context=self.ctx)
+
+
+def _children(pid: int, module: str) -> List[int]:
+    out = []
+    for d in Path("/proc").iterdir():
+        if not d.name.isdigit():
+            continue
+        try:
+            ppid = int((d / "stat").read_text().rsplit(")", 1)[1].split()[1])
+            cmd = (d / "cmdline").read_bytes()
+        except OSError:
+            continue
+        if ppid == pid and module.encode() in cmd:
+            out.append(int(d.name))
+    return out
+
+
+def _per_step_stamps(bag: Path) -> dict:
+    """topic -> its messages' stamps [ns] in the bag (log time = the simulated stamp)."""
+    from mgs_twin.bag import read_messages
+    out = {t: [] for t in PER_STEP_TOPICS}
+    for m in read_messages(bag, topics=list(PER_STEP_TOPICS)):
+        out[m.topic].append(m.log_time_ns)
+    return out
+
+
+def _contiguous_from_zero(stamps: dict, step_ns: int = 1_000_000) -> int:
+    """Each per-step topic holds every step from t = 0 to its last, none twice; the least last [ns]."""
+    for topic, ts in stamps.items():
+        assert ts and ts == list(range(0, ts[-1] + 1, step_ns)), \
+            f"{topic}: {len(ts)} messages, not every step from 0 to {ts[-1] if ts else None}"
+    return min(ts[-1] for ts in stamps.values())
+
+
+def _started_one_process_run(tmp_path, domain_id) -> Tuple[Run, int, "ClockWatch"]:
+    watch = ClockWatch(domain_id)
+    run = Run(["--duration", "20", "--bag", str(tmp_path / "bag")], domain_id)
+    run.wait_for("  t = ", timeout=90)
+    workers = _children(run.proc.pid, "mgs_twin.diagnosis.monitor_worker")
+    assert len(workers) == 1, (workers, run.text)
+    deadline = time.monotonic() + 10
+    while len(watch.seen) < 5 and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert len(watch.seen) >= 5, "no /clock from the twin"
+    return run, workers[0], watch
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("sig, words", [
+    (signal.SIGKILL, "the monitor's worker process (pid {pid}) was killed by SIGKILL"),
+    (signal.SIGSTOP, "the monitor's worker process (pid {pid}) has "),     # ... for 2 s ...: stopped or hung
+], ids=lambda v: v.name if isinstance(v, signal.Signals) else "")
+def test_the_monitors_worker_killed_or_stopped_ends_the_run_naming_it_and_the_bag_keeps_every_message(
+        sig, words, tmp_path, domain_id, capfd):
+    """`mgs run` runs the monitor in a child process (diagnosis/monitor_worker.py).  Killed or
+    stopped mid-run, the run ends with exit code 1 within 5 s naming the monitor's worker and
+    how it ended ("killed by SIGKILL"; "stopped or hung (process state: stopped)"); no process is
+    left; the bag is closed (intact, no recover) and holds every step of every per-step topic from
+    t = 0 up to at least the last /clock seen before the signal.  Before, a SIGSTOP hung the run for
+    good (> 100 s, nothing printed: its stepping thread blocked writing to the worker's full socket)."""
+    run, worker, watch = _started_one_process_run(tmp_path, domain_id)
+    try:
+        time.sleep(random.Random(f"worker-{sig.name}").uniform(0.0, 1.5))
+        m_kill = watch.last()
+        t_sig = time.monotonic()
+        os.kill(worker, sig)
+        t = run.wait_for("participant 'monitor' failed", timeout=NAMED_S + 5, since=t_sig)
+        named_s = t - t_sig
+        assert run.finish(timeout=20) == 1, run.text
+        gone_s = _wait_gone([worker], 5.0)
+    finally:
+        watch.close()
+        if _alive(worker):
+            os.kill(worker, signal.SIGKILL)
+        run.finish(timeout=5)
+    assert named_s < NAMED_S, run.text
+    assert words.format(pid=worker) in run.text, run.text
+    if sig == signal.SIGSTOP:
+        assert "stopped or hung (process state: stopped)" in run.text, run.text
+    assert "Traceback" not in run.text and "[FATAL]" not in run.text, run.text
+    assert _bag_opens(tmp_path / "bag", capfd) == "intact"
+    kept = _contiguous_from_zero(_per_step_stamps(tmp_path / "bag"))
+    assert kept >= m_kill, (kept, m_kill)
+    print(f"{sig.name} to the monitor's worker at t >= {m_kill * 1e-9:.3f} s: named in {named_s:.2f} s, "
+          f"the worker gone {gone_s:.2f} s after, the bag intact with every step up to {kept * 1e-9:.3f} s")
+
+
+@pytest.mark.slow
+def test_sigkill_of_the_twin_leaves_a_bag_recover_restores_to_within_the_flush_bound(tmp_path, domain_id, capfd):
+    """SIGKILL of the whole one-process twin: its monitor's worker leaves within 1 s (EOF on its
+    pipe), the domain is free, and ``mgs bag recover`` restores every step of every per-step topic
+    from t = 0 to within the recorder's flush bound of the last /clock seen before the kill:
+    (0.75 s + 0.5 s margin) of wall time at the run's measured rate, + 50 ms of /clock spacing."""
+    run, worker, watch = _started_one_process_run(tmp_path, domain_id)
+    try:
+        time.sleep(random.Random("twin-SIGKILL").uniform(0.0, 1.5))
+        m_kill, rate = watch.last(), watch.rate()
+        os.kill(run.proc.pid, signal.SIGKILL)
+        t_sig = time.monotonic()
+        assert run.finish(timeout=5) == -9
+        worker_s = _wait_gone([worker], 5.0)
+    finally:
+        watch.close()
+        run.finish(timeout=5)
+    assert worker_s < 1.0, f"the monitor's worker outlived the twin by {worker_s:.2f} s"
+    assert holder(domain_id) == ""
+    assert _bag_opens(tmp_path / "bag", capfd) == "recovered"
+    kept = _contiguous_from_zero(_per_step_stamps(tmp_path / "bag"))
+    lost_s = (m_kill - kept) * 1e-9
+    bound_s = rate * (FLUSHED_WITHIN_S + FLUSH_MARGIN_S) + 0.05
+    print(f"SIGKILL to the twin at t >= {m_kill * 1e-9:.3f} s ({rate:.2f} x real time): the worker gone in "
+          f"{worker_s:.2f} s, recover keeps every step up to {kept * 1e-9:.3f} s: {max(lost_s, 0.0):.3f} s "
+          f"simulated lost (bound {bound_s:.3f} s)")
+    assert lost_s <= bound_s, (lost_s, bound_s)
+    assert time.monotonic() - t_sig < 60

@@ -38,20 +38,26 @@ socket pair; pickled tuples):
   (taken in) and ``("results", seq, [WindowResult, ...])`` (evaluated), the
   two interleaved; or ``("error", text)`` (and it exits).
 
-The worker exits at ``stop``, at EOF (the parent has gone: it never
-outlives it) and after an error.
+The worker exits at ``stop`` (once it has evaluated what it was sent), at
+EOF at once (the parent has gone, nobody reads what it would evaluate: it
+outlived a SIGKILL of the twin by 2.1 s evaluating its backlog before) and
+after an error.  A worker that dies is named with how it ended ("killed by
+SIGKILL", "exit code 1"), and the run ends with that error
+(tests/test_runs_under_faults.py).
 """
 from __future__ import annotations
 
 import os
 import pickle
 import queue
+import select
 import signal
 import socket
 import struct
 import subprocess
 import sys
 import threading
+import time
 from collections import deque
 from multiprocessing.connection import Connection
 from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple
@@ -65,6 +71,14 @@ DEFAULT_BATCH_STEPS = 16
 WORKER_ENV = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
 #: How far the evaluation may lag the intake [s of simulated time] by default (module docstring).
 DEFAULT_MAX_LAG_S = 1.0
+#: A worker that sends nothing for this long [s wall] while batches wait for its acknowledgement, or
+#: takes no input for this long, fails the monitor naming it (stopped or hung).  Below the lock-step's
+#: 3 s stall timeout, which would end the run too but name no one: the acknowledgements are what the
+#: run waits for.  Before, a SIGSTOP of the worker hung `mgs run` for good: its stepping thread blocked
+#: in the write of a batch to the full socket (nothing timed out, nothing was named).
+WORKER_SILENCE_S = 2.0
+#: The first message (the monitor's state) may wait for the worker's start-up [s wall].
+WORKER_START_S = 60.0
 
 Item = Tuple[str, int, bytes]
 
@@ -106,6 +120,9 @@ class MonitorWorker:
         self.ready = threading.Event()
         self._closing = False
         self._seq = 0
+        self._acked = 0                       # the last batch acknowledged
+        self._heard_at = time.monotonic()     # [s, monotonic] the worker's last message, or the wait's start
+        self._inbox = bytearray()             # bytes read, not yet a whole message
         a, b = socket.socketpair()
         try:
             self._proc = subprocess.Popen([sys.executable, "-m", "mgs_twin.diagnosis.monitor_worker",
@@ -114,44 +131,118 @@ class MonitorWorker:
         finally:
             b.close()
         self._conn = Connection(a.detach())
-        self._send(("init", monitor, noise, int(round(max_lag_s * 1e9)), end_ns))
+        os.set_blocking(self._conn.fileno(), False)     # no read or write of ours waits unbounded
+        self._send(("init", monitor, noise, int(round(max_lag_s * 1e9)), end_ns), WORKER_START_S)
 
-    def _send(self, msg) -> None:
-        send_frame(self._conn, pickle.dumps(msg, protocol=pickle.HIGHEST_PROTOCOL))
+    def _send(self, msg, timeout_s: float = WORKER_SILENCE_S) -> None:
+        send_frame(self._conn, pickle.dumps(msg, protocol=pickle.HIGHEST_PROTOCOL), timeout_s)
 
     def submit(self, upto: Dict[str, int], items: Sequence[Item]) -> int:
         """Send one batch (messages in arrival order); returns its sequence number."""
         self._seq += 1
+        if self._seq == self._acked + 1:
+            self._heard_at = time.monotonic()   # the silence is counted from the oldest unacknowledged batch
         try:
             self._send(("batch", self._seq, dict(upto), list(items)))
+        except TimeoutError:
+            self._fail(f"the monitor's worker process (pid {self._proc.pid}) has taken no input for "
+                       f"{WORKER_SILENCE_S:g} s: stopped or hung ({self._state()})")
         except OSError as exc:
-            self._fail(f"the monitor's worker process is gone ({exc})")
+            self.poll()          # what it sent before it went (windows evaluated) is not lost
+            self._fail(f"the monitor's worker process {self._ended()} ({exc.strerror or exc})")
         return self._seq
 
-    def poll(self) -> None:
-        """Take every message the worker has sent so far (never waits)."""
-        conn = self._conn
+    def _state(self) -> str:
+        """The worker's process state (Linux /proc), for an error."""
+        names = {"R": "running", "S": "sleeping", "D": "in uninterruptible sleep", "T": "stopped",
+                 "t": "stopped by a tracer", "Z": "a zombie"}
+        try:
+            with open(f"/proc/{self._proc.pid}/stat") as f:
+                code = f.read().rsplit(")", 1)[1].split()[0]
+        except (OSError, IndexError):
+            return "process state unknown"
+        return f"process state: {names.get(code, code)}"
+
+    def _ended(self) -> str:
+        """How the worker process ended, for an error (waits up to 0.5 s for its exit status)."""
+        proc = self._proc
+        if proc is None:
+            return "is gone"
+        try:
+            rc = proc.wait(timeout=0.5)
+        except subprocess.TimeoutExpired:
+            return f"(pid {proc.pid}) stopped answering"
+        if rc < 0:
+            try:
+                how = f"was killed by {signal.Signals(-rc).name}"
+            except ValueError:
+                how = f"was killed by signal {-rc}"
+        else:
+            how = f"exited with code {rc}"
+        return f"(pid {proc.pid}) {how}"
+
+    def _messages(self) -> Tuple[List[Any], bool]:
+        """The whole messages the worker has sent so far (never waits), and whether it is gone
+        (end of file: what it sent before is among the messages)."""
+        fd = self._conn.fileno()
+        gone = False
         while True:
             try:
-                if conn.closed or not conn.poll(0):
-                    return
-                msg = pickle.loads(conn.recv_bytes())
-            except (EOFError, OSError):
-                if not self._closing:
-                    rc = self._proc.poll() if self._proc is not None else None
-                    self._fail("the monitor's worker process ended unexpectedly"
-                               + (f" (exit code {rc})" if rc is not None else ""))
-                return
+                chunk = os.read(fd, 1 << 20)
+            except (BlockingIOError, InterruptedError):
+                break
+            except OSError:
+                gone = True
+                break
+            if not chunk:
+                gone = True
+                break
+            self._inbox += chunk
+        buf = self._inbox
+        out: List[Any] = []
+        while len(buf) >= 4:
+            n, = _LENGTH.unpack_from(buf)
+            head = 4
+            if n == -1:                          # multiprocessing's header of a message >= 2 GiB
+                if len(buf) < 12:
+                    break
+                n, = struct.unpack_from("!Q", buf, 4)
+                head = 12
+            if len(buf) < head + n:
+                break
+            data = bytes(buf[head:head + n])
+            del buf[:head + n]
+            out.append(pickle.loads(data))
+        return out, gone
+
+    def poll(self) -> None:
+        """Take every message the worker has sent so far (never waits); a worker gone, or
+        silent for ``WORKER_SILENCE_S`` while batches wait for its acknowledgement, fails."""
+        if self._conn.closed:
+            return
+        msgs, gone = self._messages()
+        for msg in msgs:
+            self._heard_at = time.monotonic()
             kind = msg[0]
             if kind == "ready":
                 self.ready.set()
             elif kind == "ack":
+                self._acked = msg[1]
                 self._on_ack(msg[1], msg[2])
             elif kind == "results":
                 self._on_results(msg[1], msg[2])
             elif kind == "error":
                 self._fail(f"the monitor failed: {msg[1]}")
                 return
+        if gone:
+            if not self._closing:
+                self._fail(f"the monitor's worker process {self._ended()}")
+            return
+        if (self._seq > self._acked and not self._closing
+                and time.monotonic() - self._heard_at > WORKER_SILENCE_S):
+            self._fail(f"the monitor's worker process (pid {self._proc.pid}) has sent nothing for "
+                       f"{WORKER_SILENCE_S:g} s with {self._seq - self._acked} batch(es) unacknowledged: "
+                       f"stopped or hung ({self._state()})")
 
     def _fail(self, text: str) -> None:
         if not self._closing:
@@ -165,7 +256,7 @@ class MonitorWorker:
         self._closing = True
         try:
             self._send(("stop",))
-        except OSError:
+        except OSError:          # TimeoutError among them: then it is killed below
             pass
         try:
             self._proc.wait(timeout=timeout_s)
@@ -176,17 +267,28 @@ class MonitorWorker:
         self._proc = None
 
 
-def send_frame(conn: Connection, data: bytes) -> None:
+def send_frame(conn: Connection, data: bytes, timeout_s: Optional[float] = None) -> None:
     """``conn.send_bytes(data)`` in one ``write`` (its 4-byte length and the data
     together): ``send_bytes`` writes them apart above 16 KiB, and every write is a
-    point where a loaded machine takes the core from the stepping thread."""
+    point where a loaded machine takes the core from the stepping thread.
+
+    On a non-blocking connection, a write the reader leaves no room for waits up to
+    ``timeout_s`` [s wall] in all (None: for good), then raises ``TimeoutError``."""
     if len(data) >= 0x7FFFFFFF:
-        conn.send_bytes(data)
-        return
-    view = memoryview(_LENGTH.pack(len(data)) + data)
+        head = struct.pack("!iQ", -1, len(data))
+    else:
+        head = _LENGTH.pack(len(data))
+    view = memoryview(head + data)
     fd = conn.fileno()
+    deadline = None if timeout_s is None else time.monotonic() + timeout_s
     while view:
-        view = view[os.write(fd, view):]
+        try:
+            view = view[os.write(fd, view):]
+        except BlockingIOError:
+            left = None if deadline is None else deadline - time.monotonic()
+            if left is not None and left <= 0:
+                raise TimeoutError(f"no room to write for {timeout_s:g} s") from None
+            select.select([], [fd], [], left)
 
 
 _LENGTH = struct.Struct("!i")
@@ -239,7 +341,9 @@ def _serve(conn: Connection) -> int:
             try:
                 msg = pickle.loads(conn.recv_bytes())
             except (EOFError, OSError):
-                msg = ("stop",)               # the parent is gone: evaluate what came, then end
+                # the parent is gone (killed: no stop): nobody reads what is left, end now, whatever
+                # the evaluating thread is doing
+                os._exit(0)
             if msg[0] == "stop":
                 intake.put(None)
                 return
