@@ -13,6 +13,11 @@ runs all 12 pairs) at a seeded random time after the first progress report, and 
 within 5 s (a stopped coordinator: its participants leave after the 5 s silence
 and name why), and the bag opens, after ``mgs bag recover`` when the writer was
 killed.  The figures are printed (``pytest -s``).
+
+The one-process run (``mgs run``'s default) is signalled too: its monitor's worker
+process (SIGKILL, SIGSTOP: the run ends naming it, the bag intact with every step up to
+the signal) and the whole twin (SIGKILL: ``mgs bag recover`` restores every step to within
+the recorder's flush bound of the signal).
 """
 from __future__ import annotations
 
