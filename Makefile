@@ -11,10 +11,10 @@ run: setup
 	$(VENV)/bin/mgs run $(ARGS)
 
 test: setup-test lint
-	ROS_LOG_DIR=$(CURDIR)/build/ros_log $(VENV)/bin/python -m pytest $(ARGS)
+	ROS_LOG_DIR=$(CURDIR)/build/ros_log scripts/test.sh $(ARGS)
 
 test-fast: setup-test lint
-	ROS_LOG_DIR=$(CURDIR)/build/ros_log $(VENV)/bin/python -m pytest -m "not slow" $(ARGS)
+	ROS_LOG_DIR=$(CURDIR)/build/ros_log MARK="not slow" scripts/test.sh $(ARGS)
 
 lint: setup-test
 	$(VENV)/bin/ruff check .

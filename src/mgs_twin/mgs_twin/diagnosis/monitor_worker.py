@@ -77,6 +77,12 @@ DEFAULT_MAX_LAG_S = 1.0
 #: run waits for.  Before, a SIGSTOP of the worker hung `mgs run` for good: its stepping thread blocked
 #: in the write of a batch to the full socket (nothing timed out, nothing was named).
 WORKER_SILENCE_S = 2.0
+#: ... but only a worker the kernel has stopped (SIGSTOP, a tracer) fails at WORKER_SILENCE_S; one
+#: that is running or runnable fails only after this long [s wall] of silence (a hung evaluation).
+#: On a loaded 2-core machine a working worker can be starved of the CPU for seconds (it runs
+#: SCHED_BATCH, and its last batch is acknowledged only once evaluated): failing it at 2 s failed
+#: healthy runs (seen in a test fixture at load 7).
+WORKER_HUNG_S = 30.0
 #: The first message (the monitor's state) may wait for the worker's start-up [s wall].
 WORKER_START_S = 60.0
 
@@ -135,7 +141,8 @@ class MonitorWorker:
         self._send(("init", monitor, noise, int(round(max_lag_s * 1e9)), end_ns), WORKER_START_S)
 
     def _send(self, msg, timeout_s: float = WORKER_SILENCE_S) -> None:
-        send_frame(self._conn, pickle.dumps(msg, protocol=pickle.HIGHEST_PROTOCOL), timeout_s)
+        send_frame(self._conn, pickle.dumps(msg, protocol=pickle.HIGHEST_PROTOCOL), timeout_s,
+                   patience=self._may_wait if timeout_s == WORKER_SILENCE_S else None)
 
     def submit(self, upto: Dict[str, int], items: Sequence[Item]) -> int:
         """Send one batch (messages in arrival order); returns its sequence number."""
@@ -144,24 +151,33 @@ class MonitorWorker:
             self._heard_at = time.monotonic()   # the silence is counted from the oldest unacknowledged batch
         try:
             self._send(("batch", self._seq, dict(upto), list(items)))
-        except TimeoutError:
+        except TimeoutError as exc:
             self._fail(f"the monitor's worker process (pid {self._proc.pid}) has taken no input for "
-                       f"{WORKER_SILENCE_S:g} s: stopped or hung ({self._state()})")
+                       f"{exc.args[0]:.3g} s: stopped or hung ({self._state()})")
         except OSError as exc:
             self.poll()          # what it sent before it went (windows evaluated) is not lost
             self._fail(f"the monitor's worker process {self._ended()} ({exc.strerror or exc})")
         return self._seq
 
+    def _state_code(self) -> str:
+        """The worker's process state letter (Linux /proc/PID/stat), "" when unknown."""
+        try:
+            with open(f"/proc/{self._proc.pid}/stat") as f:
+                return f.read().rsplit(")", 1)[1].split()[0]
+        except (OSError, IndexError):
+            return ""
+
     def _state(self) -> str:
         """The worker's process state (Linux /proc), for an error."""
         names = {"R": "running", "S": "sleeping", "D": "in uninterruptible sleep", "T": "stopped",
                  "t": "stopped by a tracer", "Z": "a zombie"}
-        try:
-            with open(f"/proc/{self._proc.pid}/stat") as f:
-                code = f.read().rsplit(")", 1)[1].split()[0]
-        except (OSError, IndexError):
-            return "process state unknown"
-        return f"process state: {names.get(code, code)}"
+        code = self._state_code()
+        return f"process state: {names.get(code, code)}" if code else "process state unknown"
+
+    def _may_wait(self, silent_s: float) -> bool:
+        """After WORKER_SILENCE_S of silence: wait on while the worker is not stopped and has been
+        silent for less than WORKER_HUNG_S (module constants)."""
+        return self._state_code() not in ("T", "t") and silent_s < WORKER_HUNG_S
 
     def _ended(self) -> str:
         """How the worker process ended, for an error (waits up to 0.5 s for its exit status)."""
@@ -238,10 +254,11 @@ class MonitorWorker:
             if not self._closing:
                 self._fail(f"the monitor's worker process {self._ended()}")
             return
-        if (self._seq > self._acked and not self._closing
-                and time.monotonic() - self._heard_at > WORKER_SILENCE_S):
+        silent = time.monotonic() - self._heard_at
+        if (self._seq > self._acked and not self._closing and silent > WORKER_SILENCE_S
+                and not self._may_wait(silent)):
             self._fail(f"the monitor's worker process (pid {self._proc.pid}) has sent nothing for "
-                       f"{WORKER_SILENCE_S:g} s with {self._seq - self._acked} batch(es) unacknowledged: "
+                       f"{silent:.3g} s with {self._seq - self._acked} batch(es) unacknowledged: "
                        f"stopped or hung ({self._state()})")
 
     def _fail(self, text: str) -> None:
@@ -267,28 +284,34 @@ class MonitorWorker:
         self._proc = None
 
 
-def send_frame(conn: Connection, data: bytes, timeout_s: Optional[float] = None) -> None:
+def send_frame(conn: Connection, data: bytes, timeout_s: Optional[float] = None,
+               patience: Optional[Callable[[float], bool]] = None) -> None:
     """``conn.send_bytes(data)`` in one ``write`` (its 4-byte length and the data
     together): ``send_bytes`` writes them apart above 16 KiB, and every write is a
     point where a loaded machine takes the core from the stepping thread.
 
     On a non-blocking connection, a write the reader leaves no room for waits up to
-    ``timeout_s`` [s wall] in all (None: for good), then raises ``TimeoutError``."""
+    ``timeout_s`` [s wall] in all (None: for good), and on while ``patience(waited_s)`` says
+    so, then raises ``TimeoutError(waited_s)``; the part already written stays written, so
+    the stream is only ever cut between whole frames or ended."""
     if len(data) >= 0x7FFFFFFF:
         head = struct.pack("!iQ", -1, len(data))
     else:
         head = _LENGTH.pack(len(data))
     view = memoryview(head + data)
     fd = conn.fileno()
-    deadline = None if timeout_s is None else time.monotonic() + timeout_s
+    start = time.monotonic()
     while view:
         try:
             view = view[os.write(fd, view):]
         except BlockingIOError:
-            left = None if deadline is None else deadline - time.monotonic()
-            if left is not None and left <= 0:
-                raise TimeoutError(f"no room to write for {timeout_s:g} s") from None
-            select.select([], [fd], [], left)
+            if timeout_s is None:
+                select.select([], [fd], [], None)
+                continue
+            waited = time.monotonic() - start
+            if waited >= timeout_s and not (patience is not None and patience(waited)):
+                raise TimeoutError(waited) from None
+            select.select([], [fd], [], min(0.5, timeout_s - waited) if waited < timeout_s else 0.5)
 
 
 _LENGTH = struct.Struct("!i")
