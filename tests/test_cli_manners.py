@@ -76,7 +76,8 @@ def test_help_lists_the_exit_codes_readme_documents(capsys):
     for code in readme:
         assert re.search(rf"(^|\s|/){code}(\s|/)", listed), f"exit code {code} is not in mgs --help"
     # the codes the CLI returns are the documented ones
-    assert {cli.EXIT_OK, cli.EXIT_FAILED, cli.EXIT_BAD_INPUT, cli.EXIT_SIGINT, cli.EXIT_SIGTERM} \
+    assert {cli.EXIT_OK, cli.EXIT_FAILED, cli.EXIT_BAD_INPUT, cli.EXIT_SIGINT, cli.EXIT_SIGTERM,
+            cli.EXIT_BROKEN_PIPE} \
         <= {int(c) for c in readme}
     from mgs_twin.guard.parent import EXIT_COORDINATOR_GONE
     assert str(EXIT_COORDINATOR_GONE) in readme
@@ -111,7 +112,7 @@ def test_pytest_timeout_is_configured(pytestconfig):
 
 def test_make_has_the_quick_suite_and_lints_before_the_tests():
     make = (ROOT / "Makefile").read_text()
-    assert re.search(r'^test-fast: .*\n\t.*pytest -m "not slow"', make, re.M)
+    assert re.search(r'^test-fast: .*\n\t.*MARK="not slow" scripts/test.sh', make, re.M)
     assert re.search(r"^test: setup-test lint$", make, re.M)
     assert re.search(r"^lint: .*\n\t\$\(VENV\)/bin/ruff check \.$", make, re.M)
     assert re.search(r"^make test$", (ROOT / ".ci" / "run").read_text(), re.M)   # CI: README's command
@@ -137,3 +138,26 @@ def test_ruff_passes_on_the_code_base():
 def test_verb_help_exits_zero(argv, capsys):
     assert cli.main(argv) == 0
     assert "(default:" in capsys.readouterr().out
+
+
+def test_a_reader_that_leaves_early_ends_the_command_quietly(tmp_path):
+    """``mgs bag info BAG | head -1``: the command stops at the broken pipe with 141 (128 +
+    SIGPIPE, as a shell tool) and nothing on stderr; it printed "unexpected error
+    BrokenPipeError" before."""
+    import subprocess
+    import sys
+    from mgs_twin.bag import BagWriter
+    bag = tmp_path / "bag"
+    with BagWriter(bag) as w:
+        w.add_topic("/t", "std_msgs/msg/Float64")
+        for i in range(3):
+            w.write("/t", b"\x00\x01\x00\x00" + bytes(8), log_time_ns=i + 1)
+    code = "import sys; from mgs_twin.cli import main; sys.exit(main(['bag', 'info', sys.argv[1]]))"
+    # a reader that takes nothing: the pipe is closed before mgs writes its first line
+    proc = subprocess.Popen([sys.executable, "-c", code, str(bag)], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE)
+    proc.stdout.close()
+    with proc.stderr:
+        err = proc.stderr.read().decode()
+    assert proc.wait(timeout=60) == cli.EXIT_BROKEN_PIPE, err
+    assert err == "", err

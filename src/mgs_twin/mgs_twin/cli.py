@@ -45,6 +45,7 @@ from typing import List, Optional
 
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_SIGINT, EXIT_SIGTERM = 0, 1, 2, 130, 143
+EXIT_BROKEN_PIPE = 141          # 128 + SIGPIPE, what a shell tool killed by it returns
 #: ``mgs sweep --duration``: simulated seconds per run that made the shipped baselines
 #: (``ros2_ws/baselines/crack_calibration.json`` records it; a test checks they agree).
 SWEEP_DURATION_S = 3.0
@@ -88,6 +89,7 @@ EXIT_CODES_HELP = """exit codes:
   3        (a participant process of --processes only) its coordinator is gone
   130/143  interrupted by SIGINT (Ctrl-C) / SIGTERM: the run stops, its bag is closed
            and kept
+  141      the reader of the output left (mgs bag info BAG | head): stopped quietly
 MGS_DEBUG=1 shows where an unexpected error came from."""
 
 
@@ -426,6 +428,13 @@ def main(argv: Optional[List[str]] = None) -> int:
     except KeyboardInterrupt:
         print(f"\nmgs {verb}: interrupted (Ctrl-C)", file=sys.stderr)
         return EXIT_SIGINT
+    except BrokenPipeError:
+        # the reader of our output left (`mgs bag info BAG | head`): stop quietly, as the shell's
+        # tools do; stdout goes to /dev/null so the interpreter's flush at exit does not fail again
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
+        return EXIT_BROKEN_PIPE
     except Exception as exc:  # noqa: BLE001 - never a traceback: one line naming the error
         if os.environ.get("MGS_DEBUG"):
             raise
