@@ -2,6 +2,8 @@
 so every ROS tool and bag reader sees ordinary messages."""
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 from rclpy.serialization import deserialize_message, serialize_message
@@ -90,3 +92,72 @@ def test_string_sequence_cache_keyed_by_alignment():
     c = Codec([("p", "string"), ("names", "string[]")])
     for prefix in ("", "x", "xy", "xyz", "", "xy"):   # one codec, changing offsets
         assert c.encode({"p": prefix, "names": names}) == c.encode({"p": prefix, "names": list(names)})
+
+
+def _drive_varied():
+    """Drive frames the attribute encoder must treat exactly as the dict one: equal
+    lengths (its one-list path), unequal, empty, strided views, other dtypes, lists."""
+    base = _drive(10)
+    strided = rng.normal(size=20)[::2]
+    yield base
+    yield _drive(1)
+    yield _drive(0)
+    yield dataclasses.replace(base, i_c=rng.normal(size=7))                 # unequal lengths
+    yield dataclasses.replace(base, i_b=np.zeros(0))                       # one empty
+    yield dataclasses.replace(base, torque=strided)                        # non-contiguous
+    yield dataclasses.replace(base, i_a=np.arange(10))                     # int64 array
+    yield dataclasses.replace(base, omega_e=np.arange(10, dtype=np.float32))
+    yield dataclasses.replace(base, u_d=[float(x) for x in range(10)])     # a list
+    yield dataclasses.replace(base, u_q=rng.normal(size=10).astype(">f8"))  # big endian
+    yield dataclasses.replace(base, t0_ns=np.int64(5), ump_x=np.float64(0.25), ump_y=3)
+
+
+def test_attribute_encoders_equal_the_dict_encoders():
+    """conversions.encode_* (generated from the values' attributes, Codec.value_encoder,
+    the drive's nine arrays in one list when they fit) give the bytes of the
+    dict-building reference encoders, for every kind of value those accept."""
+    from mgs_twin.wire import conversions as C
+
+    cases = {
+        "command": [CurrentCommand(3.25, -0.5), CurrentCommand(np.float64(1.0), 2)],
+        "drive": list(_drive_varied()),
+        "drivetrain": [DrivetrainState(*rng.normal(size=16)), DrivetrainState(*range(16))],
+        "vibration": VALUES["vibration"] + [
+            VibrationFrame(7, 20_000, ["a", "b"], ["m", "m/s^2"], rng.normal(size=(2, 5)).T.copy().T),
+            VibrationFrame(8, 20_000.0, ("a", "b"), ("m", "m"), rng.normal(size=(2, 4)).astype(np.float32))],
+    }
+    for port, values in cases.items():
+        new, ref = getattr(C, f"encode_{port}"), getattr(C, f"encode_{port}_dict")
+        for value in values:
+            for stamp in (0, 2_000_000_017, np.int64(5_000)):
+                assert new(value, stamp) == ref(value, stamp), (port, value)
+    bad = dataclasses.replace(_drive(3), i_a="not numbers")
+    for encode in (C.encode_drive, C.encode_drive_dict):
+        with pytest.raises(ValueError, match="could not convert string to float"):
+            encode(bad, 0)
+
+
+def test_value_encoder_names_missing_and_extra_fields():
+    from mgs_twin.wire.cdr import Codec
+
+    c = Codec([("stamp", "header"), ("x", "f64")])
+    with pytest.raises(ValueError, match=r"without an expression \['x'\].*for no field \['y'\]"):
+        c.value_encoder({"stamp": "stamp", "y": "v.y"})
+
+
+def test_f64_runs_match_field_by_field_layout():
+    """A run of float64 arrays encodes as the per-field layout at every start alignment
+    (the run's fast path pads the first array from the offset it finds)."""
+    from mgs_twin.wire.cdr import Codec
+
+    for prefix in ("", "x", "xy", "xyz", "wxyz"):
+        c = Codec([("p", "string"), ("a", "f64[]"), ("b", "f64[]"), ("c", "f64[]"), ("z", "f64")])
+        for n in (0, 1, 3):
+            arrays = {k: rng.normal(size=n) for k in "abc"}
+            got = c.encode({"p": prefix, **arrays, "z": 2.5})
+            slow = c.encode({"p": prefix, **{k: list(a) for k, a in arrays.items()}, "z": 2.5})
+            assert got == slow
+            d = c.decode(got)
+            assert d["p"] == prefix and d["z"] == 2.5
+            for k in "abc":
+                np.testing.assert_array_equal(d[k], arrays[k])

@@ -14,7 +14,8 @@ metadata record ``rosbag2`` with ``serialized_metadata`` written at close.
 Every split file carries all schemas, channels and user metadata records, so
 each file can be read alone.
 
-Nothing lost: messages are buffered in the current MCAP chunk.  Every
+Nothing lost: messages are buffered in the current MCAP chunk (put there
+``batch_messages`` at a time, and always before a flush).  Every
 ``flush_interval_s`` of wall time (or every ``flush_every_messages``
 messages) the chunk is ended, written and ``fsync``-ed, so a writer killed by
 SIGKILL loses at most the messages since the last flush; :func:`.recover`
@@ -27,10 +28,12 @@ import operator
 import os
 import struct
 import time
+from itertools import chain
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Mapping, Sequence
 
+from mcap.opcode import Opcode
 from mcap.records import MessageIndex
 from mcap.writer import CompressionType, Writer
 
@@ -90,7 +93,7 @@ def _add_message(writer: Writer, channel_id: int, log_time: int, data: bytes, pu
         cb.message_end_time = log_time
     index = cb.message_indices.get(channel_id)
     if index is None:
-        index = cb.message_indices[channel_id] = MessageIndex(channel_id=channel_id, records=[])
+        index = cb.message_indices[channel_id] = _MessageIndex(channel_id=channel_id, records=[])
     buf = cb.record_writer._buffer
     index.records.append((log_time, buf.tell()))
     cb.num_messages += 1
@@ -99,6 +102,91 @@ def _add_message(writer: Writer, channel_id: int, log_time: int, data: bytes, pu
     buf.write(data)
     if buf.tell() > writer._Writer__chunk_size:
         writer._Writer__finalize_chunk()
+
+
+def _fast_path_ok(writer: Writer) -> bool:
+    """True when :func:`_add_message` / :func:`_add_messages` may write into ``writer``:
+    chunking on and the mcap version they mirror."""
+    return (getattr(writer, "_Writer__chunk_builder", None) is not None
+            and _mcap_version() == _FAST_PATH_MCAP_VERSION)
+
+
+class _MessageIndex(MessageIndex):
+    """mcap's MessageIndex record, written in one ``struct`` call: the same bytes as
+    ``MessageIndex.write`` (opcode, record length, channel id, records length, then
+    timestamp and offset per message, MCAP spec "Message Index"), which writes two
+    small ``write8`` calls a message when a chunk ends."""
+
+    def write(self, stream) -> None:
+        recs = self.records
+        n = len(recs)
+        stream.write(struct.pack(f"<BQHI{2 * n}Q", Opcode.MESSAGE_INDEX, 6 + 16 * n, self.channel_id, 16 * n,
+                                 *chain.from_iterable(recs)))
+
+
+def _add_staged(writer: Writer, staged: Sequence[tuple]) -> None:
+    """:func:`_add_message` for many messages in one call: the same bytes, chunk
+    message indices and statistics as calling it for each ``(topic, data, log_time,
+    publish_time)`` of ``staged`` in order, with ``topic.channel_id`` and the MCAP
+    sequence ``topic.sequence`` (incremented here), a chunk ended after the message
+    that takes it past the chunk size as there.  Per chunk, the records are joined
+    into one buffer write and the times' bounds and the channels' counts taken once.
+
+    Only where :func:`_fast_path_ok` (tests/test_bag_fast_path.py compares the bytes
+    with mcap's own ``add_message``)."""
+    st = writer._Writer__statistics
+    chunk_size = writer._Writer__chunk_size
+    counts = st.channel_message_counts
+    pack = _MESSAGE_HEAD.pack
+    i, n = 0, len(staged)
+    while i < n:
+        cb = writer._Writer__chunk_builder
+        buf = cb.record_writer._buffer
+        indices = cb.message_indices
+        off = buf.tell()
+        parts: list = []
+        times: list = []
+        seg: dict = {}          # channel id -> its index records (first appearance order)
+        before: dict = {}       # channel id -> records it had before this call
+        full = False
+        for j in range(i, n):
+            t, data, log_time, publish_time = staged[j]
+            ch = t.channel_id
+            recs = seg.get(ch)
+            if recs is None:
+                index = indices.get(ch)
+                if index is None:
+                    index = indices[ch] = _MessageIndex(channel_id=ch, records=[])
+                recs = seg[ch] = index.records
+                before[ch] = len(recs)
+            recs.append((log_time, off))
+            seq = t.sequence
+            t.sequence = seq + 1
+            size = len(data)
+            parts.append(pack(_MESSAGE_OPCODE, 22 + size, ch, seq & 0xFFFFFFFF, log_time, publish_time))
+            parts.append(data)
+            times.append(log_time)
+            off += 31 + size
+            if off > chunk_size:
+                full = True
+                break
+        i += len(times)
+        buf.write(b"".join(parts))
+        lo, hi = min(times), max(times)
+        if st.message_count == 0 or lo < st.message_start_time:
+            st.message_start_time = lo
+        if hi > st.message_end_time:
+            st.message_end_time = hi
+        st.message_count += len(times)
+        if cb.num_messages == 0 or lo < cb.message_start_time:
+            cb.message_start_time = lo
+        if hi > cb.message_end_time:
+            cb.message_end_time = hi
+        cb.num_messages += len(times)
+        for ch, recs in seg.items():
+            counts[ch] += len(recs) - before[ch]
+        if full:
+            writer._Writer__finalize_chunk()
 
 
 def _mcap_version() -> str:
@@ -138,6 +226,8 @@ class WriterOptions:
         "unit": "-", "source": "rosbag2 --compression-mode none | file | message"})
     compression_format: str = field(default="", metadata={
         "unit": "-", "source": "rosbag2 --compression-format (zstd, its one compressor)"})
+    batch_messages: int = field(default=64, metadata={
+        "unit": "messages", "source": "measured: bench/step_path.py (docs/design.md, issue 18 item 3)"})
 
     def __post_init__(self) -> None:
         if self.compression not in _COMPRESSION:
@@ -166,6 +256,9 @@ class WriterOptions:
         if not 1024 <= self.chunk_size_bytes <= 1 << 30:
             raise ValueError(f"chunk_size_bytes={self.chunk_size_bytes!r} is out of range; "
                              "allowed: integer in [1024, 2**30] B")
+        if type(self.batch_messages) is not int or not 1 <= self.batch_messages <= 1 << 16:
+            raise ValueError(f"batch_messages={self.batch_messages!r} is out of range; "
+                             "allowed: integer in [1, 65536] messages")
 
 
 @dataclass
@@ -219,6 +312,13 @@ class BagWriter:
         each file once it is closed into ``<file>.mcap.zstd`` (the open file stays
         plain, so a killed writer leaves it recoverable); ``metadata.yaml`` says
         which (``compression_mode: FILE | MESSAGE``), as rosbag2 writes it.
+    batch_messages : int
+        Messages :meth:`write` accepts before it puts them into the MCAP chunk, all in
+        one call (:func:`_add_messages`); they are put there before anything else the
+        writer does (a flush, which the same :meth:`write` still triggers when due, a
+        metadata record, :meth:`close`), so the file's bytes are those of writing each
+        at once.  1 = each at once.  With a split size or duration, or without the
+        fast path, every message goes in at once whatever this says.
 
     Notes
     -----
@@ -246,10 +346,10 @@ class BagWriter:
                  flush_interval_s: float = 0.5, flush_every_messages: int | None = None,
                  split_size_bytes: int | None = None, split_duration_ns: int | None = None,
                  chunk_size_bytes: int = 1 << 20, compression_mode: str = "none",
-                 compression_format: str = "") -> None:
+                 compression_format: str = "", batch_messages: int = 64) -> None:
         self.options = WriterOptions(compression, flush_interval_s, flush_every_messages,
                                      split_size_bytes, split_duration_ns, chunk_size_bytes,
-                                     compression_mode, compression_format)
+                                     compression_mode, compression_format, batch_messages)
         self._zstd = None
         if compression_mode == "message":
             import zstandard
@@ -276,15 +376,22 @@ class BagWriter:
         self._failed: str | None = None
         self._closed = False
         self._pending_bytes = 0       # message bytes in the open chunk [B]
-        self._since_flush = 0         # messages since the last flush
+        self._flush_every = self.options.flush_every_messages
+        self._flush_interval = self.options.flush_interval_s
         self._last_flush = time.monotonic()
-        self._written = 0             # messages written, all topics
+        self._written = 0             # messages accepted, all topics (staged ones included)
         self._durable = 0             # messages written as of the last fsync
+        # accepted messages not yet in the chunk: (topic, data, log time, publish time)
+        self._staged: list = []
+        self._batch = 1 if (split_size_bytes is not None or split_duration_ns is not None) \
+            else self.options.batch_messages
         try:
             self._open_file()
         except BaseException:
             self._lock.release()
             raise
+        if not _fast_path_ok(self._mcap):
+            self._batch = 1
 
     # ------------------------------------------------------------------ API
     @property
@@ -374,24 +481,62 @@ class BagWriter:
         t = self._topics.get(topic)
         if t is None:
             raise TopicError(self.path, f"topic {topic!r} was not added (call add_topic first)")
-        self._check_usable()
-        if not isinstance(data, (bytes, bytearray, memoryview)):
-            raise TypeError(f"data for {topic} must be bytes (serialized CDR), "
-                            f"not {type(data).__name__}")
-        log_time = operator.index(log_time_ns)
-        pub_time = log_time if publish_time_ns is None else operator.index(publish_time_ns)
+        if self._failed is not None or self._closed:
+            self._check_usable()
+        if type(data) is not bytes:
+            if not isinstance(data, (bytearray, memoryview)):
+                raise TypeError(f"data for {topic} must be bytes (serialized CDR), "
+                                f"not {type(data).__name__}")
+            data = bytes(data)            # staged: a copy, the caller may reuse its buffer
+        log_time = log_time_ns if type(log_time_ns) is int else operator.index(log_time_ns)
+        pub_time = (log_time if publish_time_ns is None else publish_time_ns
+                    if type(publish_time_ns) is int else operator.index(publish_time_ns))
         if not (0 <= log_time < 2**64 and 0 <= pub_time < 2**64):
             raise ValueError(f"log_time_ns={log_time}, publish_time_ns={pub_time} out of range; "
                              "allowed: integers in [0, 2**64) ns")
         if self._zstd is not None:
-            data = self._zstd.compress(bytes(data))
+            data = self._zstd.compress(data)
+        staged = self._staged
+        staged.append((t, data, log_time, pub_time))
+        t.count += 1
+        self._written += 1
+        limit = self._flush_every
+        due = (limit is not None and self._written - self._durable >= limit) or (
+            time.monotonic() - self._last_flush >= self._flush_interval)
+        if due or len(staged) >= self._batch:
+            self._commit()
+            if due:
+                self.flush()
+
+    def _commit(self) -> None:
+        """Put the staged messages into the MCAP chunk (``write``'s second half)."""
+        staged = self._staged
+        if not staged:
+            return
+        self._staged = []
+        if self._batch == 1:
+            for t, data, log_time, pub_time in staged:
+                self._commit_one(t, data, log_time, pub_time)
+            return
+        lo = min(x[2] for x in staged)
+        hi = max(x[2] for x in staged)
+        self._guard(_add_staged, self._mcap, staged)
+        current = self._files[-1]
+        if current.message_count == 0:
+            current.start_ns, current.end_ns = lo, hi
+        else:
+            current.start_ns = min(current.start_ns, lo)
+            current.end_ns = max(current.end_ns, hi)
+        current.message_count += len(staged)
+        self._pending_bytes += sum(len(x[1]) for x in staged) + MESSAGE_RECORD_OVERHEAD * len(staged)
+
+    def _commit_one(self, t: _Topic, data: bytes, log_time: int, pub_time: int) -> None:
         current = self._files[-1]
         if current.message_count and self._should_split(current, log_time, len(data)):
             self._guard(self._roll)
             current = self._files[-1]
         self._guard(_add_message, self._mcap, t.channel_id, log_time, data, pub_time,
                     t.sequence & 0xFFFFFFFF)
-        t.count += 1
         t.sequence += 1
         if current.message_count == 0:
             current.start_ns = current.end_ns = log_time
@@ -399,13 +544,7 @@ class BagWriter:
             current.start_ns = min(current.start_ns, log_time)
             current.end_ns = max(current.end_ns, log_time)
         current.message_count += 1
-        self._written += 1
         self._pending_bytes += len(data) + MESSAGE_RECORD_OVERHEAD
-        self._since_flush += 1
-        limit = self.options.flush_every_messages
-        if (limit is not None and self._since_flush >= limit) or (
-                time.monotonic() - self._last_flush >= self.options.flush_interval_s):
-            self.flush()
 
     def write_metadata(self, name: str, data: Mapping[str, str]) -> None:
         """Store a named MCAP metadata record (``str -> str``) in every file.
@@ -423,12 +562,14 @@ class BagWriter:
             if not isinstance(key, str) or not isinstance(value, str):
                 raise ValueError(f"data[{key!r}]={value!r} is not allowed; allowed: str -> str")
         self._user_metadata.append((name, record))
+        self._commit()                  # the messages accepted before it go first
         self._guard(self._mcap.add_metadata, name, record)
         self.flush()
 
     def flush(self) -> None:
         """End the open chunk, write it and ``fsync`` the file."""
         self._check_usable()
+        self._commit()
         self._guard(self._flush_now)
 
     def flush_if_due(self) -> bool:
@@ -457,6 +598,7 @@ class BagWriter:
         """
         if not self._closed:
             self._check_usable()
+            self._commit()
             self._guard(self._finish_file)
             self._closed = True
             try:
@@ -540,7 +682,6 @@ class BagWriter:
         self._mcap.flush()
         os.fsync(self._stream.fileno())
         self._pending_bytes = 0
-        self._since_flush = 0
         self._last_flush = time.monotonic()
         self._durable = self._written
 

@@ -149,7 +149,27 @@ class RecorderNode(ListenerNode):
             self._sim_now = stamp_ns
         topic = self._topic.get(port)
         if topic is not None:
-            self.writer.write(topic, bytes(data), log_time_ns=stamp_ns, publish_time_ns=stamp_ns)
+            self.writer.write(topic, data, stamp_ns, stamp_ns)
+
+    def _receive(self, port: str, stamp_ns: int, data: bytes) -> None:
+        """A port message (from the LocalBus or its topic): :meth:`on_message` and the
+        progress, as ``ListenerNode._consume`` does, in one call (issue 18 item 3: this
+        runs four times a step on the stepping thread).  The writer puts it into the
+        chunk with the next ``batch_messages`` (``bag/writer.py``)."""
+        if self.failed:
+            return
+        if self.info is None:
+            if stamp_ns > self._sim_now:
+                self._sim_now = stamp_ns
+            topic = self._topic.get(port)
+            if topic is not None:
+                try:
+                    self.writer.write(topic, data, stamp_ns, stamp_ns)
+                except Exception as exc:  # noqa: BLE001 - reported to the coordinator by name
+                    self.fail(f"{type(exc).__name__}: {exc}")
+                    return
+        self._latest[port] = stamp_ns
+        self._update_progress()
 
     def close(self):
         """Close the bag (summary, footer, metadata.yaml); its :class:`BagInfo`.

@@ -45,8 +45,15 @@ def time_ns(t: Time) -> int:
 _COMMAND = Codec([("stamp", "header"), ("iq_ref", "f64"), ("id_ref", "f64")])
 
 
-def encode_command(v: CurrentCommand, stamp_ns: int) -> bytes:
+def encode_command_dict(v: CurrentCommand, stamp_ns: int) -> bytes:
     return _COMMAND.encode({"stamp": stamp_ns, "iq_ref": float(v.iq_ref), "id_ref": float(v.id_ref)})
+
+
+#: ``encode_command_dict`` without the dict (the same bytes, tests/test_cdr.py): the ports
+#: are encoded on the stepping thread, so each ``encode_*`` is generated straight from the
+#: value's attributes (``Codec.value_encoder``); the ``*_dict`` form is the reference.
+encode_command = _COMMAND.value_encoder({"stamp": "stamp", "iq_ref": "float(v.iq_ref)",
+                                         "id_ref": "float(v.id_ref)"})
 
 
 def decode_command(data: bytes) -> Tuple[int, CurrentCommand]:
@@ -62,11 +69,17 @@ _DRIVE = Codec([("stamp", "header"), ("t0_ns", "time"), ("sample_period_ns", "i6
                 ("ump_stiffness", "f64")])
 
 
-def encode_drive(v: "motor_ports.DriveFrame", stamp_ns: int) -> bytes:
+def encode_drive_dict(v: "motor_ports.DriveFrame", stamp_ns: int) -> bytes:
     d = {n: getattr(v, n) for n in _DRIVE_ARRAYS}
     d.update(stamp=stamp_ns, t0_ns=int(v.t0_ns), sample_period_ns=int(v.sample_period_ns),
              ump_x=float(v.ump_x), ump_y=float(v.ump_y), ump_stiffness=float(v.ump_stiffness))
     return _DRIVE.encode(d)
+
+
+encode_drive = _DRIVE.value_encoder({
+    "stamp": "stamp", "t0_ns": "int(v.t0_ns)", "sample_period_ns": "int(v.sample_period_ns)",
+    **{n: f"v.{n}" for n in _DRIVE_ARRAYS},
+    "ump_x": "float(v.ump_x)", "ump_y": "float(v.ump_y)", "ump_stiffness": "float(v.ump_stiffness)"})
 
 
 def decode_drive(data: bytes) -> Tuple[int, "motor_ports.DriveFrame"]:
@@ -80,10 +93,14 @@ _DRIVETRAIN_FIELDS = tuple(gearbox_ports.DrivetrainState.__dataclass_fields__)
 _DRIVETRAIN = Codec([("stamp", "header"), *[(f, "f64") for f in _DRIVETRAIN_FIELDS]])
 
 
-def encode_drivetrain(v: "gearbox_ports.DrivetrainState", stamp_ns: int) -> bytes:
+def encode_drivetrain_dict(v: "gearbox_ports.DrivetrainState", stamp_ns: int) -> bytes:
     d = {f: float(getattr(v, f)) for f in _DRIVETRAIN_FIELDS}
     d["stamp"] = stamp_ns
     return _DRIVETRAIN.encode(d)
+
+
+encode_drivetrain = _DRIVETRAIN.value_encoder({"stamp": "stamp",
+                                               **{f: f"float(v.{f})" for f in _DRIVETRAIN_FIELDS}})
 
 
 def decode_drivetrain(data: bytes) -> Tuple[int, "gearbox_ports.DrivetrainState"]:
@@ -98,11 +115,18 @@ _VIBRATION = Codec([("stamp", "header"), ("t0_ns", "time"), ("sample_rate", "f64
                     ("samples_per_channel", "u32"), ("samples", "f64[]")])
 
 
-def encode_vibration(v: "gearbox_ports.VibrationFrame", stamp_ns: int) -> bytes:
+def encode_vibration_dict(v: "gearbox_ports.VibrationFrame", stamp_ns: int) -> bytes:
     samples = np.asarray(v.samples, dtype=np.float64)
     return _VIBRATION.encode({"stamp": stamp_ns, "t0_ns": int(v.t0_ns), "sample_rate": float(v.sample_rate),
                               "channels": tuple(v.channels), "units": tuple(v.units),
                               "samples_per_channel": int(samples.shape[1]), "samples": samples.ravel()})
+
+
+encode_vibration = _VIBRATION.value_encoder(
+    {"stamp": "stamp", "t0_ns": "int(v.t0_ns)", "sample_rate": "float(v.sample_rate)",
+     "channels": "tuple(v.channels)", "units": "tuple(v.units)",
+     "samples_per_channel": "int(_samples.shape[1])", "samples": "_samples.ravel()"},
+    prelude=["_samples = np.asarray(v.samples, dtype=np.float64)"])
 
 
 def decode_vibration(data: bytes) -> Tuple[int, "gearbox_ports.VibrationFrame"]:
