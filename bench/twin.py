@@ -147,7 +147,10 @@ def profile(step_us: int, duration_s: float, parameters=None) -> None:
                # stepping thread are the batching of its messages and the publishing of results
                (MonitorNode, "_receive", "monitor callbacks"),
                (MonitorNode, "_poll_worker", "monitor callbacks"),
-               (RecorderNode, "on_message", "recorder callbacks")]
+               # the recorder takes a port message in one call (_receive: writing and its
+               # lock-step progress); an older checkout's on_message (the progress then in "rest")
+               (RecorderNode, "_receive" if "_receive" in RecorderNode.__dict__ else "on_message",
+                "recorder callbacks")]
     saved = [(cls, name, cls.__dict__[name]) for cls, name, _ in patched]
     ports = dict(conversions.PORTS)
     try:

@@ -100,6 +100,7 @@ class Codec:
                 ns[f"S{i}"] = struct.Struct("<" + _SCALARS[kind][0])
             elif kind == "string[]":
                 ns[f"SC{i}"] = {}     # (items tuple, off mod 4) -> (bytes, length)
+                ns[f"SL{i}"] = [None, -1, None]     # the last tuple, its off mod 4, its (bytes, length)
         return ns
 
     def _generate_encoder(self, exprs: Optional[Dict[str, str]] = None, prelude: Sequence[str] = ()):
@@ -203,21 +204,29 @@ class Codec:
                     off = None
                 # the strings' bytes depend only on the items and on off mod 4 (each string
                 # aligns to 4): a tuple of items (constant name lists) is encoded once
-                L.append("    key = (items, off & 3) if type(items) is tuple else None")
-                L.append("    try:")
-                L.append(f"        hit = SC{i}.get(key)")
-                L.append("    except TypeError:")
-                L.append("        key = hit = None")
-                L.append("    if hit is None:")
-                L.append("        sp = []; o = off")
-                L.append("        for s in items:")
-                L.append("            p = -o & 3")
-                L.append("            b = s.encode() + b'\\x00'")
-                L.append("            sp.append(Z[p]); sp.append(U32.pack(len(b))); sp.append(b)")
-                L.append("            o += p + 4 + len(b)")
-                L.append("        hit = (b''.join(sp), o - off)")
-                L.append(f"        if key is not None and len(SC{i}) < 64:")
-                L.append(f"            SC{i}[key] = hit")
+                # and the same tuple object as last time (a model's constant names) is
+                # recognised without hashing its strings
+                L.append(f"    last = SL{i}")
+                L.append("    if items is last[0] and off & 3 == last[1]:")
+                L.append("        hit = last[2]")
+                L.append("    else:")
+                L.append("        key = (items, off & 3) if type(items) is tuple else None")
+                L.append("        try:")
+                L.append(f"            hit = SC{i}.get(key)")
+                L.append("        except TypeError:")
+                L.append("            key = hit = None")
+                L.append("        if hit is None:")
+                L.append("            sp = []; o = off")
+                L.append("            for s in items:")
+                L.append("                p = -o & 3")
+                L.append("                b = s.encode() + b'\\x00'")
+                L.append("                sp.append(Z[p]); sp.append(U32.pack(len(b))); sp.append(b)")
+                L.append("                o += p + 4 + len(b)")
+                L.append("            hit = (b''.join(sp), o - off)")
+                L.append(f"            if key is not None and len(SC{i}) < 64:")
+                L.append(f"                SC{i}[key] = hit")
+                L.append("        if key is not None:")
+                L.append(f"            SL{i}[:] = (items, off & 3, hit)")
                 L.append("    parts.append(hit[0]); off += hit[1]")
         L.append("    return b''.join(parts)")
         if "off" in "\n".join(L[first + 1:]):
