@@ -158,6 +158,7 @@ from mgs_monitor.monitor import ConditionMonitor, WindowResult
 from mgs_twin.bag import QosProfileSpec, message_class
 from mgs_twin.wire.cdr import Codec
 from mgs_twin.guard import interrupt
+from mgs_twin.guard.shm import ros_context
 from mgs_twin.wire.conversions import PORTS, time_msg, time_ns
 from mgs_twin.lockstep.protocol import CONTROL_QOS, steady_clock
 from mgs_twin.recording.recorder import RecorderNode
@@ -1170,10 +1171,8 @@ def _run_live(config: RigConfig, *, bag_dir, record, duration_s, domain_id, wait
         return rec.writer if rec is not None and rec.info is None else None
 
     from rclpy.experimental import EventsExecutor
-    context = rclpy.Context()
     rcl = ros_args.rcl_args() if ros_args is not None else []
-    rclpy.init(context=context, **({} if domain_id is None else {"domain_id": domain_id}),
-               **({"args": rcl} if rcl else {}))
+    context = ros_context(domain_id=domain_id, args=rcl or None)
     executor = EventsExecutor(context=context)
     bridge = RigBridgeNode(config, rig_monitor(config), context=context, lag_warn_s=lag_warn_s,
                            writer_getter=writer)

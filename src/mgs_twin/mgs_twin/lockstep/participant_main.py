@@ -41,6 +41,7 @@ from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
 
 from mgs_twin.guard import parent as _parent
+from mgs_twin.guard.shm import ros_context
 from mgs_twin.lockstep.protocol import steady_clock
 from mgs_twin.lockstep.runtime import TwinSpec, make_participant_nodes
 
@@ -107,8 +108,7 @@ def main(argv=None) -> int:
 
 def _participate(spec: TwinSpec, name: str) -> int:
     leave = _parent.Leave
-    ctx = rclpy.Context()
-    rclpy.init(context=ctx, signal_handler_options=SignalHandlerOptions.NO)   # ours: guard.parent
+    ctx = ros_context(signal_handler_options=SignalHandlerOptions.NO)   # ours: guard.parent
     node = ex = None
     try:
         (node,) = make_participant_nodes(spec, [name], ctx)

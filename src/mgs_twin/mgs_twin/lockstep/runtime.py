@@ -24,6 +24,7 @@ from rclpy.experimental import EventsExecutor
 from mgs_twin.lockstep.protocol import (DEFAULT_WINDOW_STEPS, CoordinatorNode, ListenerNode, LocalBus, ParticipantNode,
                        RunResult)
 from mgs_twin.guard import interrupt
+from mgs_twin.guard.shm import ros_context
 from mgs_twin.guard.parent import PARENT_ENV
 from mgs_twin.lockstep.participants import build_models
 from mgs_twin.scenario import Scenario, parse_scenario
@@ -112,11 +113,8 @@ class Twin:
                  coordinator_options: Optional[Mapping[str, Any]] = None,
                  rcl_args: Optional[Sequence[str]] = None):
         self.spec = spec
-        self.context = rclpy.Context()
-        kwargs = {} if domain_id is None else {"domain_id": domain_id}
-        if rcl_args:                # e.g. ["mgs", "--ros-args", "-r", "/clock:=/x"]: remaps for every node here
-            kwargs["args"] = list(rcl_args)
-        rclpy.init(context=self.context, **kwargs)
+        # rcl_args, e.g. ["mgs", "--ros-args", "-r", "/clock:=/x"]: remaps for every node here
+        self.context = ros_context(domain_id=domain_id, args=list(rcl_args) if rcl_args else None)
         try:
             self.executor = EventsExecutor(context=self.context)
             self._wire(spec.participants if local is None else local, extra_nodes, pacing=pacing, rate=rate,

@@ -836,16 +836,16 @@ def replay_bag(bag_dir, options: PlayOptions = PlayOptions(), *, domain_id: Opti
         A bad option or a topic the bag does not hold.
     """
     import rclpy
+    from mgs_twin.guard.shm import ros_context
     from rclpy.executors import SingleThreadedExecutor
 
     bag = info(bag_dir)   # fail on a bad bag, topic, remap or span before any ROS start-up
     plan_topics(bag, options, bag_dir)
     playback_span(bag, options, bag_dir)
-    ctx = rclpy.Context()
     # args=[]: rcl would otherwise read the command line, where an OLD:=NEW of --remap
     # is a (deprecated) global remap rule of its own
     args = ["mgs", "--ros-args", *rcl_args] if rcl_args else []
-    rclpy.init(args=args, context=ctx, **({} if domain_id is None else {"domain_id": domain_id}))
+    ctx = ros_context(args=args, domain_id=domain_id)
     player = None
     executor = None
     spinner = None

@@ -138,6 +138,7 @@ class RigPhysics:
 def run_emulator(opts: EmulatorOptions, *, domain_id: Optional[int] = None, log=None) -> int:
     """Publish the emulated rig until ``duration_s`` of wall time (or Ctrl-C). Returns 0."""
     import rclpy
+    from mgs_twin.guard.shm import ros_context
     from geometry_msgs.msg import WrenchStamped
     from mgs_interfaces.msg import DriveFrame as DriveMsg, VibrationFrame as VibMsg
     from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -163,8 +164,7 @@ def run_emulator(opts: EmulatorOptions, *, domain_id: Optional[int] = None, log=
         f"(crack {opts.crack:g}, {opts.speed_rpm:g} rpm, {opts.load_nm:g} N*m)")
     rng = np.random.default_rng(opts.seed + 1000)
 
-    ctx = rclpy.Context()
-    rclpy.init(context=ctx, **({} if domain_id is None else {"domain_id": domain_id}))
+    ctx = ros_context(domain_id=domain_id)
     node = rclpy.create_node("rig_emulator", context=ctx)
     qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
     pub_enc = node.create_publisher(JointState, "/rig/encoder", qos)

@@ -424,14 +424,14 @@ def run_from_bag(bag: Path, opts: FromBagOptions = FromBagOptions(), *, domain_i
     """Publish the run recorded in ``bag`` (module docstring) until its end (or forever with
     ``opts.loop``), ``opts.duration_s`` of wall time, Ctrl-C or ``should_stop()``."""
     import rclpy
+    from mgs_twin.guard.shm import ros_context
     log = log or (lambda s: print(s, file=sys.stderr, flush=True))
     rec = load_recording(bag, opts)
     log(f"rig emulator: {rec.bag.name} ({'twin bag' if rec.kind == 'twin' else 'rig recording'}): "
         f"{rec.n_frames} frames of {rec.frame_ns * 1e-6:g} ms = {rec.duration_s:.2f} s, "
         f"{'looping' if opts.loop else 'stopping at the end'}, rate {opts.rate:g}"
         + (f", drop rate {opts.drop_rate:g}" if opts.drop_rate else ""))
-    ctx = rclpy.Context()
-    rclpy.init(context=ctx, **({} if domain_id is None else {"domain_id": domain_id}))
+    ctx = ros_context(domain_id=domain_id)
     node = rclpy.create_node("rig_emulator", context=ctx)
     rng = np.random.default_rng(opts.seed + 1000)
     pub = _Publisher(node, rec, 0, rng, opts.drop_rate)

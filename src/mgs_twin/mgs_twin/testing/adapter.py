@@ -192,6 +192,7 @@ def run_participant(model: Any, wiring: Optional[os.PathLike] = None, *,
     when no coordinator granted a first step within ``startup_timeout_s``.
     """
     import rclpy
+    from mgs_twin.guard.shm import ros_context
     from rclpy.experimental import EventsExecutor
 
     from mgs_twin.lockstep.runtime import TwinSpec
@@ -203,8 +204,7 @@ def run_participant(model: Any, wiring: Optional[os.PathLike] = None, *,
     d = json.loads(Path(path).read_text())
     spec = TwinSpec.from_json(d["spec"])
     ports = {n: (tuple(v["inputs"]), tuple(v["outputs"])) for n, v in d["ports"].items()}
-    ctx = rclpy.Context()
-    rclpy.init(context=ctx)
+    ctx = ros_context()
     try:
         node = make_node(model, spec.scenario, ports, d["listeners"], namespace=spec.namespace,
                          context=ctx, window_steps=spec.window_steps)

@@ -140,6 +140,7 @@ class FoxgloveBridge:
         import rclpy
         from rclpy.executors import SingleThreadedExecutor
 
+        from mgs_twin.guard.shm import ros_context
         from mgs_twin.lockstep.protocol import decode_stamp
         self._decode_stamp = decode_stamp       # resolved once: _forward runs for every message
         self._fctx = foxglove.Context()
@@ -160,9 +161,7 @@ class FoxgloveBridge:
         except Exception as exc:  # noqa: BLE001 - foxglove raises its own error types
             raise OSError(f"--foxglove: cannot serve on {self.host}:{self._want_port}: {exc}") from None
         try:
-            self._ctx = rclpy.Context()
-            rclpy.init(args=[], context=self._ctx,
-                       **({} if self.domain_id is None else {"domain_id": self.domain_id}))
+            self._ctx = ros_context(args=[], domain_id=self.domain_id)
             self._node = rclpy.create_node("mgs_foxglove_bridge", context=self._ctx)
             self._executor = SingleThreadedExecutor(context=self._ctx)
             self._executor.add_node(self._node)
