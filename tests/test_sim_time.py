@@ -91,12 +91,14 @@ def test_a_node_that_stops_is_named_within_5_s(mgs_twin, mode, after):
 
 
 def test_a_node_that_answers_between_its_declared_steps_is_named(mgs_twin):
-    # declared a 5-step period, its timer fires every step: its first answer off its steps (between the
-    # node's steps the twin does not wait, so /clock may have moved on) is not one of its steps
+    # declared a 5-step period, it answers every /clock sample: its first answer off its steps is named.
+    # (Was a 1 ms timer: the gateway sends the /clock samples between the node's steps in a burst, so
+    # rclpy's depth-1 /clock reader mostly sees only the step's own; on a quiet machine 6 of 6 runs
+    # of that node raised nothing.)
     decl = OrdinaryNode(node="misbehaving_controller", inputs=("drivetrain",), period_steps=5)
     twin = mgs_twin("default", replace={"controller": decl}, physics="trivial", ports=("command",), record=False,
                     duration_s=0.5)
-    twin.spawn("controller", [sys.executable, str(NODE), "--mode", "ok", *SIM])
+    twin.spawn("controller", [sys.executable, str(NODE), "--mode", "every_clock", "--after", "0", *SIM])
     with pytest.raises(TwinError, match=r"misbehaving_controller.*published on /mgs/controller/command at "
                                         r"t = 0\.0\d+ s, which is not one of its steps: declared period_steps=5"):
         twin.run_until(0.05)

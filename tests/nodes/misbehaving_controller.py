@@ -9,6 +9,9 @@
 * ``die``: exits with code 3;
 * ``now``: a subscription-driven node stamping with ``now()`` (correct when
   declared ``trigger="message"``);
+* ``every_clock``: answers every ``/clock`` sample it gets (a deep subscription
+  of its own: it sees the samples between its declared steps, which the gateway sends in
+  a burst before the step's inputs), stamped with that sample's time;
 * ``slow``: answers with the stamp of the drivetrain state it holds [ms] as its
   command, and takes ``--slow-s`` (0.5 s) of wall time over its step at ``--after``
   and, with ``--slow-count`` N > 1, at every ``--slow-every``-th step after it, N
@@ -36,6 +39,12 @@ class Misbehaving(Node):
         self.pub = self.create_publisher(CurrentReference, "/mgs/controller/command", 10)
         if mode == "now":
             self.create_subscription(DrivetrainState, "/mgs/gearbox/state", self.on_state, 10)
+        elif mode == "every_clock":
+            from rclpy.qos import QoSProfile, ReliabilityPolicy
+            from rosgraph_msgs.msg import Clock
+            self.create_subscription(DrivetrainState, "/mgs/gearbox/state", self.on_input, 10)
+            self.create_subscription(Clock, "/clock", self.on_clock,
+                                     QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT))
         else:
             self.create_subscription(DrivetrainState, "/mgs/gearbox/state", self.on_input, 10)
             self.create_timer(0.001, self.on_timer)
@@ -44,6 +53,11 @@ class Misbehaving(Node):
 
     def on_input(self, msg):
         self.input_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+
+    def on_clock(self, msg):
+        t = msg.clock.sec * 1_000_000_000 + msg.clock.nanosec
+        if t > 0 and t >= self.after_ns:
+            self.send(t)
 
     def on_state(self, msg):
         self.send(self.get_clock().now().nanoseconds)
@@ -83,7 +97,8 @@ class Misbehaving(Node):
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--mode", required=True, choices=["stale", "twice", "silent", "hang", "die", "now", "ok", "slow"])
+    ap.add_argument("--mode", required=True, choices=["stale", "twice", "silent", "hang", "die", "now", "ok", "slow",
+                                                       "every_clock"])
     ap.add_argument("--after", type=float, default=0.01)
     ap.add_argument("--slow-s", type=float, default=0.5)
     ap.add_argument("--slow-count", type=int, default=1)
