@@ -63,18 +63,22 @@ def record_bag(out: Path, crack: float, seconds: float) -> Path:
     return out
 
 
-def run_kind(kind: str, bag: Path, duration_s: float, rig_thread: bool = True) -> bool:
+def run_kind(kind: str, bag: Path, duration_s: float, rig_thread: bool = True,
+             monitor_processes: bool = True) -> bool:
     from mgs_twin.live.bridge import ERROR, RIG_DIAGNOSIS, STALE, WARN, run_live
     from mgs_twin.rig.config import load_rig_config
     load0 = os.getloadavg()[0]
     with private_domain() as domain:
         emu = EmulatorProcess(bag, domain, "--loop")     # a rig already publishing when mgs live starts
         cpu0, t0, emu_cpu0 = time.process_time(), time.monotonic(), emu.cpu_s()
+        kids0 = os.times()
         try:
             rep = run_live(load_rig_config(), record=False, duration_s=duration_s, domain_id=domain, wait_s=30,
-                           log=lambda s: None, rig_thread=rig_thread)
+                           log=lambda s: None, rig_thread=rig_thread, monitor_processes=monitor_processes)
         finally:
             cpu, wall = time.process_time() - cpu0, time.monotonic() - t0
+            kids1 = os.times()       # the monitors' workers, reaped by run_live (the emulator is not yet)
+            workers = (kids1.children_user + kids1.children_system - kids0.children_user - kids0.children_system)
             emu_share = (emu.cpu_s() - emu_cpu0) / wall              # measured from outside (/proc)
             err = emu.stop()
     load1 = os.getloadavg()[0]
@@ -82,13 +86,15 @@ def run_kind(kind: str, bag: Path, duration_s: float, rig_thread: bool = True) -
     emu_cpu = (f"{100 * emu_share:.1f} % of a core (/proc, over the live run)"
                + (f"; its own report {m.group(2)} %" if m else "; no report of its own at its end"))
     print(f"\n{kind}: {bag.name}, {duration_s:g} s wall, the rig bridge "
-          f"{'in its own thread' if rig_thread else 'in the twin thread (before issue 18)'}; load average "
+          f"{'in its own thread' if rig_thread else 'in the twin thread (before issue 18)'}, the monitors "
+          f"{'in processes of their own' if monitor_processes else 'in this process'}; load average "
           f"{load0:.2f} at start, {load1:.2f} at end")
     print(f"  run: {'ok' if rep.ok else 'FAILED'} ({rep.message}); {rep.sim_s:.1f} s simulated in "
           f"{rep.wall_s:.1f} s wall (start-up {rep.startup_s:.1f} s)")
     print(f"  real time: {'kept' if rep.realtime_kept else 'NOT KEPT'}; RTF {rep.realtime_factor:.3f}; lag p50 "
           f"{rep.lag_p50_s * 1e3:.1f} ms, p99 {rep.lag_p99_s * 1e3:.1f} ms, max {rep.lag_max_s * 1e3:.1f} ms")
-    print(f"  CPU: emulator {emu_cpu}; live process {100 * cpu / wall:.0f} % of a core")
+    print(f"  CPU: emulator {emu_cpu}; live process {100 * cpu / wall:.0f} % of a core; the monitors' "
+          f"worker processes {100 * workers / wall:.0f} %")
     print(f"  rig windows evaluated: {len(rep.rig_windows)}")
     firsts = {}
     for sub in SUBSYSTEMS:
@@ -129,6 +135,8 @@ def main(argv=None) -> int:
     ap.add_argument("--record-s", type=float, default=20.0, help="simulated seconds of a recorded bag")
     ap.add_argument("--compare", action="store_true",
                     help="also run each kind with the rig bridge in the twin's thread (as before issue 18), in turn")
+    ap.add_argument("--compare-monitors", action="store_true",
+                    help="also run each kind with the rig's and the twin's monitors in this process (as before), in turn")
     a = ap.parse_args(argv)
     print(f"mgs live beside mgs rig-emulator --from-bag --loop, {a.duration:g} s each; load average "
           f"{os.getloadavg()[0]:.2f} at start")
@@ -143,6 +151,8 @@ def main(argv=None) -> int:
             ok &= run_kind(kind, bag, a.duration)
             if a.compare:
                 run_kind(kind, bag, a.duration, rig_thread=False)
+            if a.compare_monitors:
+                run_kind(kind, bag, a.duration, monitor_processes=False)
     print(f"\nload average {os.getloadavg()[0]:.2f} at end")
     return 0 if ok else 1
 

@@ -32,7 +32,8 @@ Wire between the two (a ``multiprocessing.connection.Connection`` over a
 socket pair; pickled tuples):
 
 * parent -> worker: ``("init", monitor, noise, max_lag_ns)``, then ``("batch",
-  seq, upto, items)`` with ``items`` a list of (port, stamp [ns], CDR bytes)
+  seq, upto, items)`` with ``items`` a list of (port, stamp [ns], CDR bytes) or of calls
+  (``CALL_PREFIX`` + method, stamp [ns], args: the rig monitor, :mod:`mgs_twin.live.rig_monitor`)
   and ``upto`` port -> the latest stamp in the batch and before it; ``("stop",)``.
 * worker -> parent: ``("ready",)``; per batch, in order, ``("ack", seq, upto)``
   (taken in) and ``("results", seq, [WindowResult, ...])`` (evaluated), the
@@ -86,7 +87,10 @@ WORKER_HUNG_S = 30.0
 #: The first message (the monitor's state) may wait for the worker's start-up [s wall].
 WORKER_START_S = 60.0
 
-Item = Tuple[str, int, bytes]
+Item = Tuple[str, int, Any]
+#: An item whose port starts with this is a call: ("call:push_shaft", stamp, args) calls
+#: ``monitor.push_shaft(*args)`` (mgs_twin.live.rig_monitor: the rig's samples, already in SI).
+CALL_PREFIX = "call:"
 
 
 class MonitorWorker:
@@ -267,7 +271,8 @@ class MonitorWorker:
             self._on_error(text)
 
     def close(self, timeout_s: float = 2.0) -> None:
-        """Stop the worker (it evaluates what it was sent first) and wait for it."""
+        """Stop the worker (it evaluates what it was sent first) and wait for it; what it sent
+        before it exited is taken (``on_ack``, ``on_results``) before the pipe is closed."""
         if self._proc is None:
             return
         self._closing = True
@@ -280,6 +285,7 @@ class MonitorWorker:
         except subprocess.TimeoutExpired:
             self._proc.kill()
             self._proc.wait()
+        self.poll()
         self._conn.close()
         self._proc = None
 
@@ -318,14 +324,17 @@ _LENGTH = struct.Struct("!i")
 
 
 def evaluate_batch(monitor, noise, items: Sequence[Item]) -> List[Any]:
-    """Feed one batch into ``monitor`` message by message and poll after each (as the
-    in-process node did); the windows it completes, in time order."""
+    """Feed one batch into ``monitor`` message by message (or call by call, ``CALL_PREFIX``)
+    and poll after each (as the in-process node did); the windows it completes, in time order."""
     from mgs_twin.diagnosis.monitoring import feed
     from mgs_twin.wire.conversions import PORTS
     out: List[Any] = []
     for port, _stamp, data in items:
-        stamp, value = PORTS[port].decode(data)
-        feed(monitor, port, stamp, value, noise)
+        if port.startswith(CALL_PREFIX):
+            getattr(monitor, port[len(CALL_PREFIX):])(*data)
+        else:
+            stamp, value = PORTS[port].decode(data)
+            feed(monitor, port, stamp, value, noise)
         out.extend(monitor.poll())
     return out
 

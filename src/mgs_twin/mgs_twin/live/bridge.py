@@ -7,13 +7,15 @@ diagnosis; the two meet only through queues, see "Threads" below):
 * the full twin (controller, motor, gearbox: the healthy prediction) paced
   to the wall clock (``CoordinatorNode`` pacing ``"realtime"``, rate 1);
 * the twin's monitor (:class:`~mgs_twin.diagnosis.monitor_node.MonitorNode`) on the
-  prediction, publishing ``monitor: <subsystem>`` on ``/diagnostics``;
+  prediction, publishing ``monitor: <subsystem>`` on ``/diagnostics``; its evaluation
+  in a process of its own (``worker=True``, as in ``mgs run``);
 * the recorder (:class:`LiveRecorderNode`, a RecorderNode that also writes
   the ``mgs_live`` metadata record at the end) for the twin's ports;
 * the rig bridge (:class:`RigBridgeNode`): subscribes to the rig's topics
   (:mod:`mgs_twin.rig.config`), converts them to SI, rejects garbage
   (counted, never followed), feeds a second ConditionMonitor with the rig's
-  signals (the same indicators, the same healthy baseline table), records
+  signals (the same indicators, the same healthy baseline table; it evaluates in a
+  process of its own, :mod:`mgs_twin.live.rig_monitor`), records
   the rig's messages as they came off the wire into the same bag, makes the
   twin follow the rig's operating point, and reports on ``/diagnostics``, named as
   diagnostic_updater names them and as the monitor does (``node: task``, the node
@@ -656,9 +658,19 @@ class RigBridgeNode(Node):
     # ------------------------------------------------------------- monitor, residuals
     def _poll(self) -> None:
         for r in self.monitor.poll():
-            t = self.wall_s()
-            self.results.append((t, r))
-            self._publish_rig_diagnosis(r)
+            self._take_result(r)
+
+    def _take_result(self, r: WindowResult) -> None:
+        self.results.append((self.wall_s(), r))
+        self._publish_rig_diagnosis(r)
+
+    def close_monitor(self) -> None:
+        """At the end of the run: a rig monitor in its own process (live/rig_monitor.py)
+        evaluates what it was handed and stops; its last windows are taken as any other."""
+        close = getattr(self.monitor, "close", None)
+        if close is not None:
+            for r in close():
+                self._take_result(r)
 
     def _sim_ns(self) -> int:
         c = self.coordinator
@@ -1114,12 +1126,14 @@ def run_live(config: RigConfig, *, bag_dir: Optional[Path] = None, record: bool 
              duration_s: float = 0.0, domain_id: Optional[int] = None, wait_s: float = 15.0,
              lag_warn_s: float = 0.25, rig_timeout_s: float = RIG_TIMEOUT_S,
              log: Callable[[str], None] = print, ros_args=None,
-             on_twin: Optional[Callable[["LiveTwin"], None]] = None, rig_thread: bool = True) -> LiveReport:
+             on_twin: Optional[Callable[["LiveTwin"], None]] = None, rig_thread: bool = True,
+             monitor_processes: bool = True) -> LiveReport:
     """Run the twin beside the rig ``config`` for ``duration_s`` of wall time (0: until
     Ctrl-C); see the module docstring.  Raises LiveError / RigConfigError at start-up.
     ``on_twin(twin)`` sees the twin once it is built, before its first step (tests slow it).
     ``rig_thread=False``: the rig bridge in the twin's executor and thread, as before issue 18
-    (for comparison: a slow twin then delays the rig's verdicts).
+    (for comparison: a slow twin then delays the rig's verdicts).  ``monitor_processes=False``:
+    the rig's and the twin's monitors evaluate in this process (as before; for comparison).
     A rig silent for ``rig_timeout_s`` ends the run as failed ("A rig that goes silent").
     The run holds its ROS domain (:mod:`mgs_twin.guard.domain_lock`).  ``ros_args``
     (:class:`mgs_twin.rosparams.RosArgs`): remaps and pass-through options go to every node
@@ -1143,11 +1157,13 @@ def run_live(config: RigConfig, *, bag_dir: Optional[Path] = None, record: bool 
     with domain_lock(effective_domain(domain_id), run):
         return _run_live(config, bag_dir=bag_dir, record=record, duration_s=duration_s, domain_id=domain_id,
                          wait_s=wait_s, lag_warn_s=lag_warn_s, rig_timeout_s=rig_timeout_s, log=log,
-                         ros_args=ros_args, on_twin=on_twin, rig_thread=rig_thread)
+                         ros_args=ros_args, on_twin=on_twin, rig_thread=rig_thread,
+                         monitor_processes=monitor_processes)
 
 
 def _run_live(config: RigConfig, *, bag_dir, record, duration_s, domain_id, wait_s, lag_warn_s,
-              rig_timeout_s, log, ros_args=None, on_twin=None, rig_thread=True) -> LiveReport:
+              rig_timeout_s, log, ros_args=None, on_twin=None, rig_thread=True,
+              monitor_processes=True) -> LiveReport:
     from mgs_twin.api import ALL_PORTS, _params_yaml, software_version
     from mgs_twin.lockstep.protocol import DEFAULT_WINDOW_STEPS
     from mgs_twin.diagnosis.monitor_node import MonitorNode
@@ -1174,7 +1190,11 @@ def _run_live(config: RigConfig, *, bag_dir, record, duration_s, domain_id, wait
     rcl = ros_args.rcl_args() if ros_args is not None else []
     context = ros_context(domain_id=domain_id, args=rcl or None)
     executor = EventsExecutor(context=context)
-    bridge = RigBridgeNode(config, rig_monitor(config), context=context, lag_warn_s=lag_warn_s,
+    rig_mon = rig_monitor(config)
+    if monitor_processes:                 # its evaluation in a process of its own (live/rig_monitor.py)
+        from mgs_twin.live.rig_monitor import RigMonitorWorker
+        rig_mon = RigMonitorWorker(rig_mon)
+    bridge = RigBridgeNode(config, rig_mon, context=context, lag_warn_s=lag_warn_s,
                            writer_getter=writer)
     bridge.mono0 = mono0
     bridge.rig_timeout_s = rig_timeout_s
@@ -1213,7 +1233,7 @@ def _run_live(config: RigConfig, *, bag_dir, record, duration_s, domain_id, wait
                     "physics": "full", "layout": "one process (mgs live)"}
 
         def extra_nodes(ctx):
-            mon = MonitorNode(context=ctx, dt_ns=scenario.step_ns)
+            mon = MonitorNode(context=ctx, dt_ns=scenario.step_ns, worker=monitor_processes)
             made["monitor"] = mon
             nodes = [mon]
             if record:
@@ -1226,8 +1246,11 @@ def _run_live(config: RigConfig, *, bag_dir, record, duration_s, domain_id, wait
         twin = LiveTwin(spec, context, executor, extra_nodes=extra_nodes)
         bridge.twin_monitor = made["monitor"]
         # the rig's reference: the twin's own healthy prediction beside it (issue 12), the table until then
-        from mgs_twin.diagnosis.live_reference import LiveTwinReference
-        bridge.monitor.table = LiveTwinReference(bridge.monitor.table, lambda: made["monitor"].results)
+        if monitor_processes:
+            bridge.monitor.follow_twin(lambda: made["monitor"].results)
+        else:
+            from mgs_twin.diagnosis.live_reference import LiveTwinReference
+            bridge.monitor.table = LiveTwinReference(bridge.monitor.table, lambda: made["monitor"].results)
         bridge.twin_op = [speed, load]
         bridge.coordinator = twin.coordinator
         startup = [math.nan]
@@ -1275,6 +1298,7 @@ def _run_live(config: RigConfig, *, bag_dir, record, duration_s, domain_id, wait
         if rig is not None:
             rig.stop()                   # no more rig messages: what was received goes into the bag
         bridge.drain_to_bag()
+        bridge.close_monitor()
         rec = made.get("recorder")
         if rec is not None:
             rec.close_at_exit(log)
