@@ -9,9 +9,11 @@ by ``mgs rig-emulator --from-bag BAG --loop`` in its own process, and
 ``mgs live`` (``run_live``, the emulator's rig config, no bag) runs beside it
 for ``--duration`` wall seconds on a private ROS domain.  Printed:
 
-* machine-speed reference, measured in this run: the twin's physics stepped
-  without ROS (``schedule.run_batch``, 2 s of the default scenario), simulated
-  s per wall s; the load average at the start and the end of each run;
+* machine-speed reference, measured in this run: ``bench/_machine.py``'s frozen
+  kernel at the start and the end, and the twin's physics stepped without ROS
+  (``schedule.run_batch``, 2 s of the default scenario after a 50 ms warm-up that
+  compiles or loads the kernels), simulated s per wall s; the load average at the
+  start and the end of each run;
 * real time: kept or not, the real-time factor, lag p50 / p99 / max;
 * the verdict timeline: for each rig subsystem the first WARN/ERROR (wall s
   since ``run_live`` started, discovery and start-up included) and, per
@@ -33,6 +35,7 @@ from pathlib import Path
 
 os.environ.setdefault("ROS_LOG_DIR", os.path.join(os.path.dirname(__file__), "..", "build", "ros_log"))
 
+from _machine import print_reference  # noqa: E402
 from mgs_twin.lockstep.domain import private_domain  # noqa: E402
 from mgs_twin.rig.from_bag import EmulatorProcess  # noqa: E402
 from mgs_twin.scenario import load_scenario  # noqa: E402
@@ -47,6 +50,8 @@ def machine_reference(duration_s: float = 2.0) -> float:
     from mgs_twin.lockstep.participants import build_models
     from mgs_twin.lockstep.schedule import run_batch
     sc = load_scenario("default").with_overrides(duration_s=duration_s)
+    warm = sc.with_overrides(duration_s=0.05)         # compile or load the kernels from the cache first
+    run_batch(build_models(["controller", "motor", "gearbox"], warm), warm, keep=())
     models = build_models(["controller", "motor", "gearbox"], sc)
     t0 = time.perf_counter()
     run_batch(models, sc, keep=())
@@ -140,8 +145,9 @@ def main(argv=None) -> int:
     a = ap.parse_args(argv)
     print(f"mgs live beside mgs rig-emulator --from-bag --loop, {a.duration:g} s each; load average "
           f"{os.getloadavg()[0]:.2f} at start")
+    print_reference("  start:")
     ref = machine_reference()
-    print(f"  machine reference: physics without ROS (run_batch, 1 ms exchange) {ref:.2f} x real time", flush=True)
+    print(f"  the twin's physics without ROS (run_batch, 1 ms exchange) {ref:.2f} x real time", flush=True)
     ok = True
     with tempfile.TemporaryDirectory(prefix="mgs_bench_live_") as tmp:
         for kind in a.kind:
@@ -153,7 +159,8 @@ def main(argv=None) -> int:
                 run_kind(kind, bag, a.duration, rig_thread=False)
             if a.compare_monitors:
                 run_kind(kind, bag, a.duration, monitor_processes=False)
-    print(f"\nload average {os.getloadavg()[0]:.2f} at end")
+    print()
+    print_reference("end:")
     return 0 if ok else 1
 
 
