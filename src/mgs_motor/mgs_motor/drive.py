@@ -73,7 +73,7 @@ import numpy as np
 from numba import njit
 
 from mgs_controller.current_loop import CurrentLoopState, current_loop_step, limit_voltage, pi_sample
-from mgs_controller.transforms import dq_to_abc
+from mgs_controller.transforms import _SQRT3, dq_to_abc
 
 from . import pmsm
 from .inverter import svpwm_intervals
@@ -131,6 +131,8 @@ class Drive:
         # own substeps) is filled when the port type declares it
         self._extra = ({"ump_stiffness": float(self.params.motor.ump_stiffness)}
                        if "ump_stiffness" in _FRAME_FIELDS else {})
+        self._constants_for: Optional[DriveParams] = None
+        self._constants_cache: tuple = ()
 
     # -- contract ---------------------------------------------------------
     def initial_state(self) -> DriveState:
@@ -154,6 +156,20 @@ class Drive:
             omega_e=np.array([state.omega_e]), ump_x=float(state.ump_x), ump_y=float(state.ump_y),
             **self._extra)
         return {"drive": frame}
+
+    def _constants(self) -> tuple:
+        """The compiled loop's arguments that depend on the parameters only (cached for
+        ``self.params``, a frozen dataclass; rebuilt if the attribute is replaced)."""
+        if self._constants_for is not self.params:
+            p = self.params.motor
+            cl = self.params.current
+            self._constants_cache = (
+                float(p.l_d), float(p.l_q), float(p.phi_f), float(p.i_trip),
+                float(cl.kp_d), float(cl.kp_q), float(cl.ki * cl.ts), float(cl.l_d), float(cl.l_q),
+                float(cl.phi_f), bool(cl.decoupling), bool(cl.anti_windup), float(cl.i_max),
+                float(cl.u_max), float(p.n_p))
+            self._constants_for = self.params
+        return self._constants_cache
 
     def _accept(self, cmd: Any) -> Optional[Tuple[float, float]]:
         try:
@@ -223,13 +239,15 @@ class Drive:
         out_uq = np.empty(n)
         fast = exact and not (enc or noisy or par.pwm)
         if fast:   # the same arithmetic as the loop below, compiled (current_loop.pi_sample)
+            ia = np.empty(n)
+            ib = np.empty(n)
+            ic = np.empty(n)
+            torque = np.empty(n)
             j, err, i_d, i_q, x_d, x_q = _exact_periods(
                 n, float(i_d), float(i_q), float(loop.x_d), float(loop.x_q), float(id_ref), float(iq_ref),
                 float(w_e), float(u_lim), p00, p01, p10, p11, g00, g01, g10, g11,
-                float(p.l_d), float(p.l_q), float(p.phi_f), float(p.i_trip),
-                float(cl.kp_d), float(cl.kp_q), float(cl.ki * cl.ts), float(cl.l_d), float(cl.l_q),
-                float(cl.phi_f), bool(cl.decoupling), bool(cl.anti_windup), float(cl.i_max), float(cl.u_max),
-                out_id, out_iq, out_ud, out_uq)
+                *self._constants(), float(theta_k), float(w_m), ts,
+                out_id, out_iq, out_ud, out_uq, ia, ib, ic, torque)
             loop = CurrentLoopState(x_d, x_q)
             if err == 1:
                 raise FloatingPointError(f"drive current i_dq = ({i_d!r}, {i_q!r}) A is not finite at "
@@ -278,13 +296,14 @@ class Drive:
             out_ud[j] = u_d
             out_uq[j] = u_q
 
-        theta_e = p.n_p * (theta_k + w_m * (np.arange(1, n + 1) * ts))
-        ia, ib, ic = dq_to_abc(out_id, out_iq, theta_e)
-        torque = pmsm.electromagnetic_torque(out_id, out_iq, p)
+        if not fast:
+            theta_e = p.n_p * (theta_k + w_m * (np.arange(1, n + 1) * ts))
+            ia, ib, ic = dq_to_abc(out_id, out_iq, theta_e)
+            torque = np.asarray(pmsm.electromagnetic_torque(out_id, out_iq, p), dtype=float)
         fx, fy = pmsm.ump_force(rx, ry, p)
         frame = DriveFrame(t0_ns=t_ns + ts_ns, sample_period_ns=ts_ns, i_a=ia, i_b=ib, i_c=ic,
                            i_d=out_id, i_q=out_iq, u_d=out_ud, u_q=out_uq,
-                           torque=np.asarray(torque, dtype=float), omega_e=np.full(n, w_e),
+                           torque=torque, omega_e=np.full(n, w_e),
                            ump_x=float(fx), ump_y=float(fy), **self._extra)
         new = DriveState(i_d=i_d, i_q=i_q, loop=loop, u_d=float(out_ud[-1]), u_q=float(out_uq[-1]),
                          id_ref=id_ref, iq_ref=iq_ref, omega_e=w_e, ump_x=float(fx), ump_y=float(fy),
@@ -295,11 +314,13 @@ class Drive:
 @njit(cache=True)
 def _exact_periods(n, i_d, i_q, x_d, x_q, id_ref, iq_ref, w_e, u_lim, p00, p01, p10, p11, g00, g01,
                    g10, g11, l_d, l_q, phi_f, i_trip, kp_d, kp_q, ki_ts, cl_l_d, cl_l_q, cl_phi_f,
-                   decoupling, anti_windup, i_max, cl_u_max, out_id, out_iq, out_ud, out_uq):
+                   decoupling, anti_windup, i_max, cl_u_max, n_p, theta_k, w_m, ts,
+                   out_id, out_iq, out_ud, out_uq, out_ia, out_ib, out_ic, out_torque):
     """``n`` control periods of the default drive (exact ZOH of Eq. 2, constant L, ideal
-    encoder, averaged inverter): the loop of ``Drive.step``, compiled.  Returns
-    (j, err, i_d, i_q, x_d, x_q): err 0 = done, 1 = non-finite current after period j,
-    2 = |i_dq| above i_trip after period j."""
+    encoder, averaged inverter): the loop of ``Drive.step``, compiled, and the frame's
+    phase currents and torque (``_frame_sample``).  Returns (j, err, i_d, i_q, x_d, x_q):
+    err 0 = done, 1 = non-finite current after period j, 2 = |i_dq| above i_trip after
+    period j (the frame's arrays are then incomplete and unused)."""
     for j in range(n):
         x_d, x_q, u_d, u_q, _ = pi_sample(kp_d, kp_q, ki_ts, cl_l_d, cl_l_q, cl_phi_f, decoupling,
                                           anti_windup, i_max, cl_u_max, x_d, x_q, id_ref, iq_ref,
@@ -317,7 +338,25 @@ def _exact_periods(n, i_d, i_q, x_d, x_q, id_ref, iq_ref, w_e, u_lim, p00, p01, 
         out_iq[j] = i_q
         out_ud[j] = u_d
         out_uq[j] = u_q
+        _frame_sample(j, i_d, i_q, n_p * (theta_k + w_m * ((j + 1.0) * ts)), n_p, l_d, l_q, phi_f,
+                      out_ia, out_ib, out_ic, out_torque)
     return n, 0, i_d, i_q, x_d, x_q
+
+
+@njit(cache=True)
+def _frame_sample(j, i_d, i_q, theta_e, n_p, l_d, l_q, phi_f, out_ia, out_ib, out_ic, out_torque):
+    """Sample j of the frame's phase currents (Eq. 1: ``transforms.dq_to_abc``) and torque
+    (Eq. 4: ``pmsm.electromagnetic_torque``, constant L), the same operations in the same
+    order as those vectorised functions (bit for bit: ``test/test_drive_fast_frame.py``).
+    ``theta_e`` [rad] is the electrical angle at the sample's end, n_p (θ_k + ω_m (j+1) t_s)."""
+    co = math.cos(theta_e)
+    si = math.sin(theta_e)
+    alpha = i_d * co - i_q * si
+    beta = i_d * si + i_q * co
+    out_ia[j] = alpha
+    out_ib[j] = -0.5 * alpha + 0.5 * _SQRT3 * beta
+    out_ic[j] = -0.5 * alpha - 0.5 * _SQRT3 * beta
+    out_torque[j] = 1.5 * n_p * ((l_d * i_d + phi_f) * i_q - (l_q * i_q) * i_d)
 
 
 def _pwm_period(i_d, i_q, u_d, u_q, w_e, theta_m0, w_m, ts, nsub, p):
