@@ -136,6 +136,7 @@ class BaselineTable:
             self.n[k] = (np.asarray(n[k], dtype=int).reshape(shape) if n and k in n
                          else np.ones(shape, dtype=int))
         self.units = dict(units or {})
+        self._roughness: Optional[Dict[str, Tuple[float, float]]] = None
         #: the rig the table was made on, e.g. {"name": "mgs_twin", "gear_stages": [[55, 75]]}
         #: (teeth in, out per stage); {} when not recorded
         self.rig: Dict = {}
@@ -254,12 +255,42 @@ class BaselineTable:
         i0, i1, wi, _ = self._speed_weights(speed)
         j0, j1, wj, _ = self._weights(self.loads, load)
         fs, fl = 4.0 * wi * (1.0 - wi), 4.0 * wj * (1.0 - wj)
+        rough = self.roughness()
         out: Dict[str, float] = {}
         for k, m in self.mean.items():
-            es = self._axis_error(m, self._sx, (j0, j1), axis=0, cell=(i0, i1)) if fs > 0 else 0.0
-            el = self._axis_error(m, self.loads, (i0, i1), axis=1, cell=(j0, j1)) if fl > 0 else 0.0
+            rs, rl = rough[k]
+            es = max(self._axis_error(m, self._sx, (j0, j1), axis=0, cell=(i0, i1)), rs) if fs > 0 else 0.0
+            el = max(self._axis_error(m, self.loads, (i0, i1), axis=1, cell=(j0, j1)), rl) if fl > 0 else 0.0
             out[k] = math.hypot(fs * es, fl * el)
         return out
+
+    def roughness(self) -> Dict[str, Tuple[float, float]]:
+        """Per indicator, the RMS leave-one-out miss over every interior node of the grid,
+        along speed and along load [indicator unit]: the floor of the local error scale in
+        :meth:`interpolation_error` (cached).
+
+        The local scale reads the curvature at the nodes around the query; a feature narrower
+        than a cell (a mesh harmonic crossing a resonance between two speed nodes, an NB4 or
+        kurtosis peak) leaves the nodes on a straight line and is not seen there.  How rough an
+        indicator is over the whole grid says how far from its nodes' line it can go between
+        them: the RMS (not the largest) miss, so one resonance does not set the scale of every
+        cell.  (0, 0) on axes of fewer than 3 nodes.
+        """
+        if self._roughness is None:
+            r: Dict[str, Tuple[float, float]] = {}
+            for k, m in self.mean.items():
+                r[k] = (self._rms_miss(m, self._sx, axis=0), self._rms_miss(m, self.loads, axis=1))
+            self._roughness = r
+        return self._roughness
+
+    @staticmethod
+    def _rms_miss(m: np.ndarray, ax: np.ndarray, axis: int) -> float:
+        if ax.size < 3:
+            return 0.0
+        v = m if axis == 0 else m.T                      # nodes along the first index
+        w = ((ax[1:-1] - ax[:-2]) / (ax[2:] - ax[:-2]))[:, None]
+        miss = v[1:-1] - ((1 - w) * v[:-2] + w * v[2:])
+        return float(np.sqrt(np.mean(miss ** 2)))
 
     @staticmethod
     def _axis_error(m: np.ndarray, ax: np.ndarray, lines: Tuple[int, int], axis: int,

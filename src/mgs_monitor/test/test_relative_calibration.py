@@ -42,8 +42,9 @@ def test_log_speed_table_is_exact_for_a_curve_linear_in_log_speed_and_round_trip
 
 def test_local_leave_one_out_error_follows_the_curvature_and_still_holds_the_miss():
     # curved only at the high-speed end (a resonance): the spread there holds the real
-    # interpolation miss; at the low-speed end, where the curve is straight, it stays the
-    # healthy spread instead of the high end's error
+    # interpolation miss (the local scale, the largest miss at the cell's nodes); at the
+    # low-speed end, where the curve is straight, the error scale is the grid's RMS miss
+    # (BaselineTable.roughness), not the high end's largest one
     speeds = [100.0, 200.0, 300.0, 400.0, 500.0, 600.0]
     loads = [2.0, 5.0, 8.0]
     f = lambda s, l: 0.01 + (2e-6 * (s - 400.0) ** 2 if s > 400.0 else 0.0)
@@ -51,10 +52,32 @@ def test_local_leave_one_out_error_follows_the_curvature_and_still_holds_the_mis
     for s in np.linspace(400.0, 600.0, 21):
         mu, sd = t.reference(float(s), 5.0)[0]["vib.ser_mesh1"]
         assert abs(mu - f(s, 5.0)) <= sd, (s, mu, f(s, 5.0), sd)
-    lo = t.reference(150.0, 5.0)[0]["vib.ser_mesh1"][1]
-    assert lo == pytest.approx(1e-4, rel=1e-9)
+    # leave-one-out misses at the interior nodes 200..500: 0, 0, -0.01, -0.02 on every load line
+    rms = math.sqrt((0.01 ** 2 + 0.02 ** 2) / 4)
+    assert t.roughness()["vib.ser_mesh1"] == pytest.approx((rms, 0.0), rel=1e-9, abs=1e-15)
+    lo = t.reference(150.0, 5.0)[0]["vib.ser_mesh1"][1]        # mid-cell: 4 w (1 - w) = 1
+    assert lo == pytest.approx(math.hypot(1e-4, rms), rel=1e-9)
+    assert t.reference(200.0, 5.0)[0]["vib.ser_mesh1"][1] == pytest.approx(1e-4, rel=1e-9)  # a node
     hi = t.reference(550.0, 5.0)[0]["vib.ser_mesh1"][1]
-    assert hi > 10 * lo
+    assert hi == pytest.approx(math.hypot(1e-4, 0.02), rel=1e-9)   # the local miss at 500 rpm
+
+
+def test_a_rough_indicator_widens_a_cell_whose_nodes_lie_on_a_line():
+    # NB4-like: the indicator jumps between the speed nodes of the low half of the grid and is
+    # flat on the high half; a peak between two flat nodes is not seen there, so the high
+    # half's mid-cell spread carries the grid's RMS miss, and a node's spread stays healthy
+    speeds = [100.0, 200.0, 300.0, 400.0, 500.0, 600.0]
+    loads = [2.0, 5.0, 8.0]
+    jumps = {100.0: 2.0, 200.0: 4.0, 300.0: 2.0}
+    f = lambda s, l: jumps.get(s, 2.5)
+    t = _table(f, speeds, loads, "linear")
+    rs, rl = t.roughness()["vib.ser_mesh1"]
+    # misses: 200 -> +2.0, 300 -> -1.25, 400 -> +0.25, 500 -> 0, on every load line
+    assert rs == pytest.approx(math.sqrt((2.0 ** 2 + 1.25 ** 2 + 0.25 ** 2) / 4), rel=1e-9)
+    assert rl == 0.0
+    mid = t.reference(550.0, 5.0)[0]["vib.ser_mesh1"][1]
+    assert mid == pytest.approx(math.hypot(1e-4, rs), rel=1e-9)
+    assert t.reference(500.0, 5.0)[0]["vib.ser_mesh1"][1] == pytest.approx(1e-4, rel=1e-9)
 
 
 def _cal(kind="log_ratio"):
