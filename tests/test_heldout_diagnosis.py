@@ -8,7 +8,9 @@ the shipped table or of its crack ladders, noise seeds from 101 (the baseline st
 * 50 % and 75 % cracks at 3 points where the held-out bench measured a 50 % crack
   detectable (``heldout.DETECT_RPM`` x ``DETECT_NM``: 380-1500 rpm, 4-10 N*m; below
   ~3.5 N*m it is not, docs/design.md "The diagnosis off the grid"): gear mesh WARN or
-  ERROR, crack estimate within ``TOLERANCE``.
+  ERROR, crack estimate within ``TOLERANCE``;
+* healthy across the NB4 peak between the 950 and 1200 rpm nodes at 8.74 N*m (a feature the
+  nodes do not show, found on the held-out seed 4242): OK, and a 50 % crack there still seen.
 
 ``bench/diagnosis_heldout.py`` measures the rates on 24 points.
 """
@@ -87,3 +89,23 @@ def test_mgs_runs_summary_gives_the_run_verdict_and_the_median_estimate_over_ste
     est = re.search(r"crack estimate: ([0-9.]+) of the pinion tooth root \(median over the steady windows\)",
                     text)
     assert est is not None and abs(float(est.group(1)) - 0.5) <= TOLERANCE, text
+
+
+@pytest.fixture(scope="module")
+def across_the_nb4_peak():
+    # between the 950 and 1200 rpm nodes at 8.74 N*m the healthy NB4 of the mesh band rises
+    # from ~2.4 at the nodes to ~3.9 at 1059 rpm (docs/design.md "A feature between two
+    # nodes"): the nodes lie on a line there, so only the grid's roughness says how far the
+    # indicator can stray between them. Before BaselineTable.roughness, 1059.3 rpm read
+    # W E W E E E (seed 107).
+    pts = [(1030.0, 8.74), (1059.3, 8.74), (1090.0, 8.74)]
+    return run_heldout(_off_grid(pts), (0.0, 0.5), windows=4, log=lambda s: None)
+
+
+def test_healthy_across_a_peak_between_two_nodes_is_ok_and_a_crack_there_is_still_seen(across_the_nb4_peak):
+    for r in across_the_nb4_peak:
+        assert len(r.levels) >= 3, (r.rpm, r.crack, r.levels)
+        if r.crack == 0.0:
+            assert "ERROR" not in r.levels and r.verdict == "OK", (r.rpm, r.levels)
+        else:
+            assert r.verdict in ALARM, (r.rpm, r.levels)
