@@ -248,11 +248,13 @@ def test_unwritable_bag_stops_the_run_naming_the_recorder(tmp_path, domain_id):
                         str(bag_dir), "--domain", str(domain_id)], capture_output=True, text=True,
                        timeout=120, preexec_fn=_fsize_limit(1_500_000), env=_child_env())
     assert p.returncode == 1, p.stdout + p.stderr
-    m = re.search(r"run FAILED: ([0-9.]+) s simulated.*participant 'recorder' failed: "
-                  r"BagWriteError: (\S+): write failed: \[Errno 27\] File too large", p.stdout)
+    # one message whichever write meets the limit (a port's, /clock's, the timed flush)
+    m = re.search(r"run FAILED: ([0-9.]+) s simulated.*participant 'recorder' failed: cannot record "
+                  r"(/\S+|the buffered messages) to \S+: BagWriteError: (\S+): write failed: "
+                  r"\[Errno 27\] File too large", p.stdout)
     assert m, p.stdout
     assert float(m.group(1)) < 2.0                           # stopped, did not run on unrecorded
-    assert m.group(2).endswith("limited_0.mcap")
+    assert m.group(3).endswith("limited_0.mcap")
     # the run says what is on disk, not what it accepted (issue 14: 1,756 printed, 874 there)
     d = re.search(r"NOT closed: (\d+) messages on disk of (\d+) accepted", p.stdout)
     assert d, p.stdout

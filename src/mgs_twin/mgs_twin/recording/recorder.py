@@ -108,7 +108,7 @@ class RecorderNode(ListenerNode):
             try:
                 self.writer.flush_if_due()
             except Exception as exc:  # noqa: BLE001 - the run must stop, naming the bag
-                self.fail(f"cannot record to {self.bag_dir}: {exc}")
+                self._write_failed("the buffered messages", exc)
 
     def _record_named(self, topic: str, type_name: str, ns: str) -> None:
         """Record ``topic`` (any installed type, named on the command line) as it
@@ -140,7 +140,14 @@ class RecorderNode(ListenerNode):
                 stamp = decode_stamp(data)
             self.writer.write(topic, data, log_time_ns=stamp, publish_time_ns=stamp)
         except Exception as exc:  # noqa: BLE001 - the run must stop, naming the bag
-            self.fail(f"cannot record {topic} to {self.bag_dir}: {exc}")
+            self._write_failed(topic, exc)
+
+    def _write_failed(self, what: str, exc: Exception) -> None:
+        """Fail the recorder (and the run) on a write that did not reach the bag: one message
+        whichever write met the failure (a port's, a non-lock-step topic's, the timed flush;
+        which one does depends on where the writer's batch ends), naming what was being
+        recorded, the bag, the error's type and what it says (the file, the OS error)."""
+        self.fail(f"cannot record {what} to {self.bag_dir}: {type(exc).__name__}: {exc}")
 
     def on_message(self, port: str, stamp_ns: int, data: bytes) -> None:
         if self.info is not None:
@@ -166,7 +173,7 @@ class RecorderNode(ListenerNode):
                 try:
                     self.writer.write(topic, data, stamp_ns, stamp_ns)
                 except Exception as exc:  # noqa: BLE001 - reported to the coordinator by name
-                    self.fail(f"{type(exc).__name__}: {exc}")
+                    self._write_failed(topic, exc)
                     return
         self._latest[port] = stamp_ns
         self._update_progress()
