@@ -367,14 +367,18 @@ def test_record_only_chosen_topics_and_unknown_names(tmp_path, domain_id, capfd)
                      "--topics", "/diagnostics", "/clock"]) == 0
     capfd.readouterr()
     assert set(info(bag2).topics) == {"/diagnostics", "/clock"}
-    # unknown names: refused before any node starts, naming them and the choices; no bag folder
-    for argv, bad in ((["--topics", "/mgs/gearbox/state", "/mgs/nope"], "/mgs/nope"),
-                      (["--exclude", "gearbox/vibration"], "gearbox/vibration")):
-        target = tmp_path / "never"
-        assert cli.main(["run", "--duration", "0.05", "--bag", str(target), *argv]) == 2
-        err = capfd.readouterr().err
-        assert f"no topic {bad}" in err and "choices: /mgs/controller/command" in err, err
-        assert not target.exists()
+    # unknown names: refused before any node starts, naming them and the choices; no bag folder;
+    # and before the domain is taken: another run holding it does not hide the bad name
+    from mgs_twin.guard.domain_lock import describe_run, domain_lock
+    with domain_lock(domain_id, describe_run("run 'other' (a test holding the domain)")):
+        for argv, bad in ((["--topics", "/mgs/gearbox/state", "/mgs/nope"], "/mgs/nope"),
+                          (["--exclude", "gearbox/vibration"], "gearbox/vibration")):
+            target = tmp_path / "never"
+            assert cli.main(["run", "--duration", "0.05", "--bag", str(target), "--domain", str(domain_id),
+                             *argv]) == 2
+            err = capfd.readouterr().err
+            assert f"no topic {bad}" in err and "choices: /mgs/controller/command" in err, err
+            assert not target.exists()
     assert cli.main(["run", "--duration", "0.05", "--no-bag", "--exclude", "/clock"]) == 2
     assert "--no-bag" in capfd.readouterr().err
     assert cli.main(["run", "--duration", "0.05", "--bag", str(tmp_path / "x"), "--topics", "/clock",

@@ -162,20 +162,26 @@ def run_twin(scenario: Scenario, *, bag_dir: Optional[Path] = None, record: bool
     from .guard.inputs import effective_domain
     from .guard.step_bound import check_exchange_step
     check_exchange_step(scenario, parameters)
+    namespace = namespace.strip("/") or "mgs"
+    selected = None          # bad topic names are refused before the domain is taken (a busy
+    if topics is not None or exclude_topics is not None:     # domain must not hide them)
+        if not record:
+            raise ValueError("--topics / --exclude-topics choose what is recorded: not with --no-bag")
+        selected = select_recorded_topics(topics, exclude_topics, namespace)
     domain = effective_domain(domain_id)
     run = describe_run(f"run {scenario.name!r} (mgs run)", layout="processes" if processes else "one process",
                        bag=bag_dir if record else "none")
     with domain_lock(domain, run):
         return _run_twin(scenario, bag_dir=bag_dir, record=record, processes=processes, rate=rate,
                          domain_id=domain_id, compression=compression, log=log, timeout_s=timeout_s,
-                         parameters=parameters, topics=topics, exclude_topics=exclude_topics,
-                         rcl_args=rcl_args, namespace=namespace.strip("/") or "mgs",
-                         recorder_options=recorder_options)
+                         parameters=parameters, selected=selected, rcl_args=rcl_args,
+                         namespace=namespace, recorder_options=recorder_options)
 
 
 def _run_twin(scenario: Scenario, *, bag_dir, record, processes, rate, domain_id, compression, log,
-              timeout_s, parameters, topics, exclude_topics, rcl_args, namespace="mgs",
+              timeout_s, parameters, selected, rcl_args, namespace="mgs",
               recorder_options=None) -> RunReport:
+    """``run_twin`` with the domain held; ``selected``: the topics to record (None: all)."""
     from .guard import interrupt
     from mgs_twin.diagnosis.monitor_node import MonitorNode
     from mgs_twin.lockstep.probe import PortProbe
@@ -183,11 +189,6 @@ def _run_twin(scenario: Scenario, *, bag_dir, record, processes, rate, domain_id
     from mgs_twin.lockstep.runtime import TwinSpec, run_in_process, run_multiprocess
 
     listeners = {"monitor": MONITOR_PORTS, "state": ("drivetrain",)}
-    selected = None
-    if topics is not None or exclude_topics is not None:
-        if not record:
-            raise ValueError("--topics / --exclude-topics choose what is recorded: not with --no-bag")
-        selected = select_recorded_topics(topics, exclude_topics, namespace)
     from mgs_twin.wire.conversions import PORTS
     rec_ports = ALL_PORTS if selected is None else tuple(
         p for p in ALL_PORTS if f"/{namespace}/{PORTS[p].topic}" in selected)
