@@ -19,6 +19,7 @@ import sys
 import time
 import warnings
 
+import numpy as np
 import pytest
 
 with warnings.catch_warnings():
@@ -175,12 +176,20 @@ def test_replay_schedules_by_log_time_at_rate_with_clock(live, domain_id, play_i
     assert "error" not in out, out.get("error")
     got = sink.got[STATE]
     assert [b for _, b in got] == [b for _, b in stored]          # the stored bytes, in order
-    # scheduling: arrival (wall) follows log time / rate; loose bound for a shared 2-core machine
+    # scheduling: arrival (wall) follows log time / rate.  Measured (701 messages at 2x,
+    # 11 runs, quiet and beside two busy loops): |lag| p99 6-15 ms, max 9-17 ms.  A fresh-clone
+    # CI run once saw one message 0.21 s late: a stall of the process (host or collector),
+    # after which the player publishes what is overdue at once, as rosbag2's does.  So the
+    # schedule is asserted on the bulk (p99) and a stall only bounded.
     w0, t0 = got[0][0], stored[0][0]
-    lag = [(w - w0) - (t - t0) * 1e-9 / rate for (w, _), (t, _) in zip(got, stored)]
-    assert max(abs(x) for x in lag) < 0.15, max(lag)
+    lag = np.abs([(w - w0) - (t - t0) * 1e-9 / rate for (w, _), (t, _) in zip(got, stored)])
+    spread = f"|lag| p50 {np.median(lag) * 1e3:.1f} ms, p99 {np.percentile(lag, 99) * 1e3:.1f} ms, max {lag.max() * 1e3:.1f} ms"
+    assert np.percentile(lag, 99) < 0.06 and lag.max() < 0.5, spread
+    # the rate itself: wall seconds per bag second, a slope robust to a stall (Theil-Sen)
+    from scipy.stats import theilslopes
+    slope = theilslopes([w for w, _ in got], [t * 1e-9 for t, _ in stored])[0]
+    assert abs(slope * rate - 1) < 0.02, (slope, spread)
     span = got[-1][0] - w0
-    assert abs(span - scenario.duration_ns * 1e-9 / rate) < 0.15
     # /clock: bag time, non-decreasing, ending at the bag's end; about 50 Hz of wall time
     c = sink.clock
     assert c == sorted(c) and c[0] >= 0 and c[-1] == info(bag_dir).end_ns

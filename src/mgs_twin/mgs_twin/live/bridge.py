@@ -306,6 +306,12 @@ class RigBridgeNode(Node):
         self.mono0 = time.monotonic()
         self.stats: Dict[str, SignalStats] = {s: SignalStats(s) for s in config.signals}
         self.results: List[Tuple[float, WindowResult]] = []     # (wall s since start, result)
+        #: per result: the wall time (s since start) by which the rig's data up to its
+        #: window's end had arrived -- a verdict is about that moment of the rig, which a
+        #: monitor in its own process (or its last windows, handed over at the close)
+        #: reports later
+        self.results_data_s: List[float] = []
+        self._vibration_ends: Deque[Tuple[int, float]] = collections.deque()   # (rig-rel end ns, wall s)
         self.diag_log: List[Tuple[float, str, int, str]] = []   # (wall s, name, level, message)
         self.residuals: List[Dict[str, float]] = []
         self.follow_events: List[Tuple[float, str, float]] = []
@@ -621,9 +627,7 @@ class RigBridgeNode(Node):
             return
         if not (v.sample_rate > 0 and self._sequence(st, v.t0_ns, x.size, NS / v.sample_rate)):
             return
-        self.monitor.push_vibration(self._rig_rel(v.t0_ns), v.sample_rate, (self.monitor.p.vibration_channel,),
-                                    x[None, :])
-        self._poll()
+        self._push_vibration(v.t0_ns, v.sample_rate, x[None, :])
 
     def _push_imu(self, st: SignalStats, sig: SignalConfig) -> None:
         """Push the Imu samples gathered so far as one frame (consecutive samples)."""
@@ -633,9 +637,15 @@ class RigBridgeNode(Node):
         x = np.array([[v for _, v in self._imu]])
         self._imu = []
         if self._sequence(st, t0, x.shape[1], NS / sig.sample_rate):
-            self.monitor.push_vibration(self._rig_rel(t0), sig.sample_rate,
-                                        (self.monitor.p.vibration_channel,), x)
-            self._poll()
+            self._push_vibration(t0, sig.sample_rate, x)
+
+    def _push_vibration(self, t0_ns: int, rate: float, x: np.ndarray) -> None:
+        """One accepted vibration frame [m/s^2] (rig stamp of its first sample) to the
+        monitor, remembering when the data up to its end arrived (``results_data_s``)."""
+        t0 = self._rig_rel(t0_ns)
+        self._vibration_ends.append((t0 + round(x.shape[1] * NS / rate), self.wall_s()))
+        self.monitor.push_vibration(t0, rate, (self.monitor.p.vibration_channel,), x)
+        self._poll()
 
     def _on_currents(self, st: SignalStats, sig: SignalConfig, msg, stamp: int) -> None:
         i = [np.asarray(getattr(msg, n), dtype=float) * sig.scale for n in ("i_a", "i_b", "i_c")]
@@ -661,7 +671,12 @@ class RigBridgeNode(Node):
             self._take_result(r)
 
     def _take_result(self, r: WindowResult) -> None:
-        self.results.append((self.wall_s(), r))
+        now = self.wall_s()
+        q = self._vibration_ends          # frames in stamp order; windows end in order
+        while q and q[0][0] < r.t_end_ns:
+            q.popleft()                   # ended before this window's end: no later window needs it
+        self.results.append((now, r))
+        self.results_data_s.append(q[0][1] if q else now)
         self._publish_rig_diagnosis(r)
 
     def close_monitor(self) -> None:
@@ -1078,6 +1093,8 @@ class LiveReport:
     residuals: List[Dict[str, float]]
     follow_events: List[Tuple[float, str, float]] = field(default_factory=list)
     unit_warning: str = ""
+    #: per rig window: the wall time by which the rig's data up to its end had arrived
+    rig_windows_data_s: List[float] = field(default_factory=list)
 
     def data_stopped(self) -> List[Tuple[str, float, Optional[float]]]:
         """Every silence of a rig signal: (signal, stopped, resumed or None) [wall s]."""
@@ -1110,10 +1127,13 @@ class LiveReport:
                 if lv != STALE:
                     worst[n] = max(worst.get(n, OK), lv)
                 last[n] = (t, lv, msg)
+        data_s = self.rig_windows_data_s[-1] if self.rig_windows_data_s else None
         for n, (t, lv, msg) in sorted(last.items()):
-            later = [a for _, a, _b in stops if a >= t - 0.5]
+            about = t if data_s is None else min(t, data_s)    # the moment of the rig it is about
+            on = f", on the rig's data to {about:.2f} s" if about < t - 0.5 else ""
+            later = [a for _, a, _b in stops if a >= about - 0.5]
             since = (f"; the rig's data stopped at {min(later):.2f} s: no verdict since" if later else "")
-            lines.append(f"  {n}: worst {LEVEL_NAMES[worst.get(n, STALE)]}; last (at {t:.2f} s wall{since}) {msg}")
+            lines.append(f"  {n}: worst {LEVEL_NAMES[worst.get(n, STALE)]}; last (at {t:.2f} s wall{on}{since}) {msg}")
         ft = self.first(status_name("gear mesh"))
         if ft is not None:
             lines.append(f"  first gear-mesh alarm on the rig at {ft:.2f} s wall")
@@ -1318,4 +1338,4 @@ def _run_live(config: RigConfig, *, bag_dir, record, duration_s, domain_id, wait
         counters=dict(bridge.stats), rig_windows=list(bridge.results),
         twin_windows=list(made["monitor"].results), diagnostics=list(bridge.diag_log),
         residuals=list(bridge.residuals), follow_events=list(bridge.follow_events),
-        unit_warning=bridge.unit_warning)
+        unit_warning=bridge.unit_warning, rig_windows_data_s=list(bridge.results_data_s))
