@@ -65,6 +65,7 @@ class _RigReplay:
     _shaft_gap = RigBridgeNode._shaft_gap
     _rig_rel = RigBridgeNode._rig_rel
     _push_imu = RigBridgeNode._push_imu
+    _push_vibration = RigBridgeNode._push_vibration
     _on_shaft = RigBridgeNode._on_shaft
     _on_speed_ref = RigBridgeNode._on_speed_ref
     _on_brake = RigBridgeNode._on_brake
@@ -88,6 +89,9 @@ class _RigReplay:
 
     def _poll(self) -> None:
         """The caller polls the monitor after every message."""
+
+    def _data_arrived(self, end_ns: int) -> None:
+        """No wall clock in a replay: nothing to date."""
 
     def push(self, name: str, stamp: int, value) -> None:
         sig, msg = value

@@ -643,9 +643,13 @@ class RigBridgeNode(Node):
         """One accepted vibration frame [m/s^2] (rig stamp of its first sample) to the
         monitor, remembering when the data up to its end arrived (``results_data_s``)."""
         t0 = self._rig_rel(t0_ns)
-        self._vibration_ends.append((t0 + round(x.shape[1] * NS / rate), self.wall_s()))
+        self._data_arrived(t0 + round(x.shape[1] * NS / rate))
         self.monitor.push_vibration(t0, rate, (self.monitor.p.vibration_channel,), x)
         self._poll()
+
+    def _data_arrived(self, end_ns: int) -> None:
+        """The rig's vibration is in up to ``end_ns`` (rig-relative) now (``results_data_s``)."""
+        self._vibration_ends.append((end_ns, self.wall_s()))
 
     def _on_currents(self, st: SignalStats, sig: SignalConfig, msg, stamp: int) -> None:
         i = [np.asarray(getattr(msg, n), dtype=float) * sig.scale for n in ("i_a", "i_b", "i_c")]
