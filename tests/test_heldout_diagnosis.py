@@ -109,3 +109,24 @@ def test_healthy_across_a_peak_between_two_nodes_is_ok_and_a_crack_there_is_stil
             assert "ERROR" not in r.levels and r.verdict == "OK", (r.rpm, r.levels)
         else:
             assert r.verdict in ALARM, (r.rpm, r.levels)
+
+
+@pytest.fixture(scope="module")
+def where_mesh_aliases_cross_the_current_lines():
+    # 1111 rpm, 7.3 N*m: the 3rd mesh harmonic aliased by the 1 kHz speed loop lies 0.016
+    # orders from 3 f_r; 1059.3 rpm, 8.74 N*m: the 2nd 0.21 orders from it (mgs_monitor.mcsa,
+    # "Mesh harmonics aliased ..."). Before the aliases were fitted, iq.fr3_db read 25-30 dB
+    # above the table and the motor current WARN in 7 of 15 and 6 of 6 steady windows.
+    return run_heldout(_off_grid([(1111.0, 7.3), (1059.3, 8.74)]), (0.0,), windows=4, log=lambda s: None)
+
+
+def test_healthy_where_the_speed_loop_aliases_a_mesh_harmonic_onto_a_current_line_is_ok(
+        where_mesh_aliases_cross_the_current_lines):
+    from mgs_twin.diagnosis.monitoring import majority_level
+    for r in where_mesh_aliases_cross_the_current_lines:
+        cur = r.subsystems["motor current"]
+        assert len(cur) >= 4, (r.rpm, cur)
+        # the first steady window (0.7-0.9 s) may still read the start-up's settling i_q
+        # (docs/design.md, "Mesh harmonics aliased by the speed loop"); no other window alarms
+        assert "ERROR" not in cur and all(lv == "OK" for lv in cur[1:]), (r.rpm, r.load, cur)
+        assert majority_level(cur) == "OK" and r.verdict == "OK", (r.rpm, r.load, cur, r.levels)

@@ -96,7 +96,7 @@ from . import indicators as ind
 from ._params import param, validate_ranges
 from .baseline import Baseline, BaselineTable, CrackCalibration, estimate_relative
 from .diagnosis import SUBSYSTEMS, Diagnosis, diagnose
-from .mcsa import current_lines, iq_lines
+from .mcsa import aliased_mesh_lines, current_lines, iq_lines
 from .signals import amplitude_spectrum, difference_signal, hermite_crossing, hermite_eval, \
     resample_to_angle, residual_signal, tsa
 from .streams import ShaftTrack, UniformStream
@@ -131,6 +131,14 @@ class MonitorParams:
                                    "(('pinion', 1), ('gear', z_pinion/z_gear))"})
     sidebands: int = param(3, "1", "assumed (Hanna 2011 use 6 for SER)", 1, 50, True)
     harmonics: int = param(3, "1", "assumed: f_m, 2f_m, 3f_m (Yao et al. 2024, §3.2: f_r, f_m, 2f_m)", 1, 20, True)
+    speed_loop_rate_hz: float = param(
+        0.0, "Hz", "the drive's speed-sampling rate, whose aliases of the mesh harmonics the current "
+        "analysis fits apart (mcsa.py, 'Mesh harmonics aliased by the drive's speed sampling'); 0: not "
+        "known (a rig whose drive is not described), nothing fitted; the twin's speed loop samples once "
+        "per exchange step (mgs_twin.diagnosis.monitoring.twin_monitor_params: 1 kHz at 1 ms)", 0.0, 1e9)
+    alias_mesh_harmonics: int = param(
+        6, "1", "assumed: mesh harmonics 1..6 whose speed-sampling aliases are fitted (measured on the "
+        "twin: the 2nd and 3rd raised iq.fr3_db 30 dB between the 950 and 1200 rpm nodes)", 0, 1000, True)
     warn_sigma: float = param(3.0, "1", "assumed: 3σ Shewhart limit (Montgomery 2009, ch. 6)", 0.1, 1e6)
     error_sigma: float = param(6.0, "1", "assumed: twice the warning limit", 0.1, 1e6)
     spread_floor_rel: float = param(0.05, "1", "assumed: 5 % of the baseline mean", 0.0, 10.0)
@@ -725,10 +733,12 @@ class ConditionMonitor:
                                       f"({q1:.4g} -> {q2:.4g} A; steady within ±{limit:.3g} A): the "
                                       f"speed loop is settling, not compared with the steady baseline")
         phases = {"abc": x[0:3], "a": x[0:1], "b": x[1:2], "c": x[2:3]}[p.current_channel]
-        for k, v in current_lines(th, phases.T, p.pole_pairs, p.gear_order, p.sidebands, R).items():
+        aliases = aliased_mesh_lines(th, t, p.z_pinion, p.speed_loop_rate_hz, p.alias_mesh_harmonics,
+                                     p.sidebands + 1.0)
+        for k, v in current_lines(th, phases.T, p.pole_pairs, p.gear_order, p.sidebands, R, aliases).items():
             vals["cur." + k] = v
             units["cur." + k] = "A" if k == "fe_amp" else "dB"
-        for k, v in iq_lines(th, x[3], p.gear_order, p.sidebands, R).items():
+        for k, v in iq_lines(th, x[3], p.gear_order, p.sidebands, R, aliases).items():
             name = "iq." + k
             vals[name] = v
             units[name] = "A" if k == "mean" else "dB"

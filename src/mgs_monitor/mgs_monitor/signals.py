@@ -232,7 +232,8 @@ def difference_signal(tsa_x: np.ndarray, z: int, harmonics: int, shaft_orders: i
 
 
 def fit_lines(phase: np.ndarray, y: np.ndarray, orders: Sequence[float],
-              weights: np.ndarray | None = None) -> Tuple[np.ndarray, np.ndarray]:
+              weights: np.ndarray | None = None,
+              extra_phases: Sequence[np.ndarray] = ()) -> Tuple[np.ndarray, np.ndarray]:
     """Weighted least-squares amplitudes of sinusoids at known orders.
 
     Model: y_n = Σ_j a_j cos(o_j φ_n) + b_j sin(o_j φ_n) (+ a_0 for order 0),
@@ -245,11 +246,14 @@ def fit_lines(phase: np.ndarray, y: np.ndarray, orders: Sequence[float],
     Parameters
     ----------
     phase : (N,) shaft angle [rad]; y : (N,) or (N, m) samples;
-    orders : distinct orders [1/rev] (>= 0); weights : (N,) or None.
+    orders : distinct orders [1/rev] (>= 0); weights : (N,) or None;
+    extra_phases : phases ψ_j (N,) [rad] of further sinusoids fitted jointly (cos ψ_j,
+          sin ψ_j: lines that are no order of the shaft, e.g. a frequency fixed in time
+          beating with one; mcsa.aliased_mesh_lines), their amplitudes after ``orders``'.
 
     Returns
     -------
-    amp : (len(orders),) or (len(orders), m) peak amplitudes [unit of y]
+    amp : (len(orders) + len(extra_phases),) or (..., m) peak amplitudes [unit of y]
           (for order 0: |mean|); cond : condition number of the design.
     """
     cols = []
@@ -259,6 +263,9 @@ def fit_lines(phase: np.ndarray, y: np.ndarray, orders: Sequence[float],
         else:
             cols.append(np.cos(o * phase))
             cols.append(np.sin(o * phase))
+    for psi in extra_phases:
+        cols.append(np.cos(psi))
+        cols.append(np.sin(psi))
     a = np.stack(cols, axis=1)
     yy = y
     if weights is not None:
@@ -283,4 +290,7 @@ def fit_lines(phase: np.ndarray, y: np.ndarray, orders: Sequence[float],
         else:
             amps.append(np.hypot(coef[i], coef[i + 1]))
             i += 2
+    for _ in extra_phases:
+        amps.append(np.hypot(coef[i], coef[i + 1]))
+        i += 2
     return np.array(amps), cond

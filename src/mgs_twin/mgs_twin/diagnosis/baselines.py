@@ -31,9 +31,10 @@ from typing import Dict, List, Optional, Sequence, Tuple
 import numpy as np
 from mgs_monitor.baseline import (REL_CAL_FORMAT, BaselineTable, CrackCalibration, RelativeCrackCalibration,
                                   load_baseline_table)
-from mgs_monitor.monitor import ConditionMonitor, MonitorParams, WindowResult
+from mgs_monitor.monitor import ConditionMonitor, WindowResult
 
-from mgs_twin.diagnosis.monitoring import DEFAULT_NOISE, MONITOR_PORTS, SensorNoise, feed, steady_windows
+from mgs_twin.diagnosis.monitoring import (DEFAULT_NOISE, MONITOR_PORTS, SensorNoise, feed, steady_windows,
+                                           twin_monitor_params)
 from mgs_twin.lockstep.participants import build_models
 from mgs_twin.scenario import RPM_TO_RAD_S, Scenario, parse_scenario
 from mgs_twin.lockstep.schedule import run_batch
@@ -150,7 +151,7 @@ def sweep(out_dir: Path, speeds_rpm: Sequence[float] = GRID_RPM, loads_nm: Seque
     def windows_at(sp, ld, d):
         res: List[WindowResult] = []
         for seed in seeds:
-            mon = ConditionMonitor(MonitorParams())
+            mon = ConditionMonitor(twin_monitor_params())
             res += steady_windows(monitored_batch_run(operating_scenario(sp, ld, d, duration_s, seed), mon, SETTLE_S))
         return res
 
@@ -205,7 +206,7 @@ def write_tables(out_dir: Path, samples: Dict[Tuple[float, float], List[Dict[str
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     table = BaselineTable.from_samples(samples, units, speed_scale="log")
-    p0 = MonitorParams()
+    p0 = twin_monitor_params()
     table.rig = {"name": "mgs_twin", "gear_stages": [[p0.z_pinion, p0.z_gear]],
                  "source": "the twin's default parameter set (mgs sweep)"}
     table.save(out_dir / BASELINE_FILE)

@@ -20,7 +20,12 @@ Figures (:func:`report`), over the steady windows (valid, not transient):
   level held by most of its steady windows, ties to the worse);
 * crack estimate: per run the median of its windows' estimates; per depth the
   median and the largest absolute error against the true depth, and how many
-  runs have no estimate (UNKNOWN: the point outside the reference).
+  runs have no estimate (UNKNOWN: the point outside the reference);
+* the other subsystems (motor current, shafts): the share of healthy windows at
+  WARN or ERROR (and ERROR), the healthy runs whose verdict alarms, the share of
+  cracked windows at WARN or ERROR (a crack is not what they look for: in this
+  twin the current carries too little of it, docs/design.md "What the motor
+  current can tell", so there this share is their false alarms under a crack).
 
 ``bench/diagnosis_heldout.py`` prints them (before/after figures in
 ``docs/design.md``, "The diagnosis off the grid"); ``tests/test_heldout_diagnosis.py``
@@ -88,6 +93,8 @@ class HeldoutRun:
     levels: List[str]
     estimates: List[Optional[float]]
     sim_s: float = 0.0
+    #: every subsystem's level per steady window (``levels`` is its gear mesh)
+    subsystems: Dict[str, List[str]] = field(default_factory=dict)
 
     @property
     def verdict(self) -> str:
@@ -105,14 +112,17 @@ def run_one(rpm: float, load: float, crack: float, seed: int, windows: int = 4,
             baselines: Optional[str] = None) -> HeldoutRun:
     """One run of the batch twin with the monitor of ``mgs run`` (the shipped reference, or the
     one in folder ``baselines``), its steady windows' gear-mesh levels and crack estimates."""
-    from mgs_monitor.monitor import ConditionMonitor, MonitorParams
+    from mgs_monitor.monitor import ConditionMonitor
     from .baselines import load_shipped, monitored_batch_run, operating_scenario
+    from .monitoring import twin_monitor_params
     table, cals = load_shipped(None if baselines is None else Path(baselines))
-    mon = ConditionMonitor(MonitorParams(), baseline=table, calibrations=cals)
+    mon = ConditionMonitor(twin_monitor_params(), baseline=table, calibrations=cals)
     dur = run_duration(rpm, windows)
     st = steady_windows(monitored_batch_run(operating_scenario(rpm, load, crack, dur, seed), mon))
+    subs = sorted({k for r in st for k in r.diagnosis.levels})
     return HeldoutRun(rpm, load, crack, seed, [r.diagnosis.levels.get(GEAR, "UNKNOWN") for r in st],
-                      [r.diagnosis.crack_estimate for r in st], dur)
+                      [r.diagnosis.crack_estimate for r in st], dur,
+                      {k: [r.diagnosis.levels.get(k, "UNKNOWN") for r in st] for k in subs})
 
 
 def _run_args(a):
@@ -138,9 +148,11 @@ def run_heldout(points: Sequence[Tuple[float, float]], cracks: Sequence[float] =
         for r in it:
             out.append(r)
             est = r.estimate
+            others = "".join(f"; {k} {' '.join(lv[0] for lv in v)}" for k, v in r.subsystems.items()
+                             if k != GEAR and any(lv in ALARM for lv in v))
             log(f"  {r.rpm:7.1f} rpm {r.load:5.2f} N*m crack {r.crack:4.2f}: {len(r.levels)} steady windows "
                 f"{' '.join(lv[0] for lv in r.levels)} -> {r.verdict}"
-                + (f", estimate {est:.2f}" if est is not None else ", no estimate"))
+                + (f", estimate {est:.2f}" if est is not None else ", no estimate") + others)
     finally:
         if workers > 1:
             pool.shutdown()
@@ -163,6 +175,13 @@ class HeldoutFigures:
     est_mae: Dict[float, float] = field(default_factory=dict)         # depth -> mean |estimate - depth|
     est_max_err: Dict[float, float] = field(default_factory=dict)     # depth -> largest |estimate - depth|
     est_missing: Dict[float, int] = field(default_factory=dict)       # depth -> runs without an estimate
+    #: per subsystem other than the gear mesh (motor current, shafts): healthy windows at
+    #: WARN or ERROR, at ERROR, healthy runs whose verdict alarms, and per depth the
+    #: cracked windows at WARN or ERROR
+    other_false_alarm: Dict[str, float] = field(default_factory=dict)
+    other_false_error: Dict[str, float] = field(default_factory=dict)
+    other_runs_alarmed: Dict[str, int] = field(default_factory=dict)
+    other_detection: Dict[str, Dict[float, float]] = field(default_factory=dict)
 
 
 def report(runs: Sequence[HeldoutRun]) -> HeldoutFigures:
@@ -176,6 +195,12 @@ def report(runs: Sequence[HeldoutRun]) -> HeldoutFigures:
                        false_alarm=share(hl, ALARM), false_error=share(hl, ("ERROR",)),
                        healthy_runs_alarmed=sum(r.verdict in ALARM for r in healthy),
                        unknown_windows=share(allv, ("UNKNOWN",)))
+    for k in sorted({k for r in runs for k in r.subsystems} - {GEAR}):
+        hk = [lv for r in healthy for lv in r.subsystems.get(k, [])]
+        f.other_false_alarm[k], f.other_false_error[k] = share(hk, ALARM), share(hk, ("ERROR",))
+        f.other_runs_alarmed[k] = sum(majority_level(r.subsystems.get(k, [])) in ALARM for r in healthy)
+        f.other_detection[k] = {d: share([lv for r in runs if r.crack == d for lv in r.subsystems.get(k, [])], ALARM)
+                                for d in sorted({r.crack for r in runs}) if d > 0}
     for d in sorted({r.crack for r in runs}):
         rs = [r for r in runs if r.crack == d]
         if d > 0:
@@ -200,4 +225,8 @@ def format_report(f: HeldoutFigures) -> str:
         est = (f"estimate median {f.est_median[d]:.2f}, mean |error| {f.est_mae[d]:.2f}, "
                f"max |error| {f.est_max_err[d]:.2f}" if d in f.est_median else "no estimate")
         lines.append(f"  crack {d:4.2f}: {det}{est} ({f.est_missing[d]} runs without one)")
+    for k in f.other_false_alarm:
+        det = "".join(f", crack {d:4.2f} windows WARN/ERROR {pct(x)}" for d, x in f.other_detection[k].items())
+        lines.append(f"  {k}: healthy windows WARN/ERROR {pct(f.other_false_alarm[k])} "
+                     f"(ERROR {pct(f.other_false_error[k])}), {f.other_runs_alarmed[k]} healthy runs alarmed{det}")
     return "\n".join(lines)

@@ -42,12 +42,12 @@ from pathlib import Path
 from typing import Any, Callable, Dict, List, Optional
 
 import numpy as np
-from mgs_monitor.monitor import ConditionMonitor, MonitorParams, WindowResult
+from mgs_monitor.monitor import ConditionMonitor, WindowResult
 
 from mgs_twin.live.bridge import RESIDUAL_KEYS, RigBridgeNode, SignalStats, decode_rig_message
 from mgs_twin.rig.config import RigConfig, RigConfigError, load_rig_config, parse_rig_config
 
-from .monitoring import SensorNoise
+from .monitoring import SensorNoise, twin_monitor_params
 from .reference import ReferenceSettings, TwinReference
 from .twin_bag import _monitor_pass, context_from_bag, diagnose_twin_windows, summary, window_dict
 
@@ -165,7 +165,7 @@ def diagnose_live_bag(bag_dir: Path, metadata: Dict[str, Dict[str, str]], twin_p
         replays.append(r)
         return r.push
 
-    params = MonitorParams(z_pinion=ctx.geometry["z_pinion"], z_gear=ctx.geometry["z_gear"],
+    params = twin_monitor_params(ctx.step_us * 1000, z_pinion=ctx.geometry["z_pinion"], z_gear=ctx.geometry["z_gear"],
                            require_vibration=config.get("vibration") is not None,
                            require_current=config.get("currents") is not None)
     res = diagnose_twin_windows(values, ctx, RIG_NOISE, settings=settings, params=params, t_from_s=t_from_s,
@@ -195,7 +195,7 @@ def _residuals(rig_windows: List[WindowResult], bag_dir: Path, ports: Dict[str, 
             stamp, value = PORTS[ports[msg.topic]].decode(msg.data)
             yield ports[msg.topic], stamp, value
 
-    params = MonitorParams(z_pinion=ctx.geometry["z_pinion"], z_gear=ctx.geometry["z_gear"])
+    params = twin_monitor_params(ctx.step_us * 1000, z_pinion=ctx.geometry["z_pinion"], z_gear=ctx.geometry["z_gear"])
     twin = [w for w in _monitor_pass(twin_values, params, None, noise, None, None) if w.valid]
     out = []
     for r in rig_windows:

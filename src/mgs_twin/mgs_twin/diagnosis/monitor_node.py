@@ -185,7 +185,7 @@ class MonitorNode(ListenerNode):
                  end_ns: Optional[int] = None):
         super().__init__("monitor", MONITOR_PORTS, namespace=namespace, context=context,
                          window_steps=window_steps, dt_ns=dt_ns)
-        self.monitor = default_monitor() if monitor is None else monitor
+        self.monitor = default_monitor(dt_ns) if monitor is None else monitor
         self.noise = noise
         self.results: List[WindowResult] = []
         self._ind_pub = self.create_publisher(ConditionIndicators, "monitor/indicators", MONITOR_QOS)

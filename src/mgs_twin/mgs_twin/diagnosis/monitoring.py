@@ -145,11 +145,25 @@ def feed_bytes(monitor: ConditionMonitor, port: str, data: bytes,
     feed(monitor, port, stamp, value, noise)
 
 
-def default_monitor() -> ConditionMonitor:
-    """The monitor with the shipped healthy baseline and crack calibration, when present."""
+def default_monitor(step_ns: Optional[int] = None) -> ConditionMonitor:
+    """The monitor with the shipped healthy baseline and crack calibration, when present,
+    for a twin exchanging every ``step_ns`` [ns] (its speed loop's rate; default the
+    MonitorParams' 1 ms)."""
     from mgs_twin.diagnosis.baselines import load_shipped
     table, calibrations = load_shipped()
-    return ConditionMonitor(MonitorParams(), baseline=table, calibrations=calibrations)
+    return ConditionMonitor(twin_monitor_params(step_ns), baseline=table, calibrations=calibrations)
+
+
+#: The twin's exchange step [ns] when none is given (scenarios' and ``mgs run``'s default).
+DEFAULT_STEP_NS = 1_000_000
+
+
+def twin_monitor_params(step_ns: Optional[int] = None, **overrides) -> MonitorParams:
+    """MonitorParams of the twin at exchange step ``step_ns`` [ns] (default 1 ms): its speed
+    loop samples the shaft speed once a step (MonitorParams.speed_loop_rate_hz, whose aliases
+    of the mesh harmonics the current analysis fits apart); ``overrides`` as MonitorParams'."""
+    overrides.setdefault("speed_loop_rate_hz", 1e9 / (DEFAULT_STEP_NS if step_ns is None else step_ns))
+    return MonitorParams(**overrides)
 
 
 def result_to_dict(r: WindowResult) -> Dict[str, Any]:

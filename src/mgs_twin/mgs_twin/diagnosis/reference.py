@@ -331,7 +331,8 @@ def build_twin_reference(ctx: TwinContext, speed: float, load: float,
 
     Raises ValueError when the point is outside what the twin runs (named).
     """
-    params = params or MonitorParams()
+    from mgs_twin.diagnosis.monitoring import twin_monitor_params
+    params = params or twin_monitor_params()
     max_rpm, max_load = _twin_range()
     rpm = speed / RPM_TO_RAD_S
     if not (0 < rpm <= max_rpm and 0 <= load <= max_load):

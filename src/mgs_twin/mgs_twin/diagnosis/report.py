@@ -30,10 +30,10 @@ def write_figure(bag_dir: Path, results: List, out_png: Path, last_s: float = 1.
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from mgs_monitor.monitor import MonitorParams
     from mgs_twin.bag import read_messages
+    from mgs_twin.diagnosis.monitoring import twin_monitor_params
     from mgs_twin.wire.conversions import PORTS
-    p = params if params is not None else MonitorParams()
+    p = params if params is not None else twin_monitor_params()
 
     # spectra over the steady tail only: from the start of the last run of non-transient
     # windows (a start-up ramp smears every line), at most last_s seconds

@@ -19,9 +19,8 @@ from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple
 import numpy as np
 from mgs_monitor.baseline import BaselineTable
 from mgs_monitor.diagnosis import ERROR, WARN
-from mgs_monitor.monitor import MonitorParams
 
-from mgs_twin.diagnosis.monitoring import MONITOR_PORTS, SensorNoise
+from mgs_twin.diagnosis.monitoring import MONITOR_PORTS, SensorNoise, twin_monitor_params
 from ..scenario import RPM_TO_RAD_S
 from .reference import ReferenceSettings, TwinContext, TwinReference, steady
 from .twin_bag import GEAR, diagnose_twin_windows, summary
@@ -99,7 +98,7 @@ def run_study(points: Sequence[Tuple[float, float]], cracks: Sequence[float] = (
     """Each point × each crack depth: a run of ``settings.settle_s`` + ``windows``
     windows (noise seed ``bag_seed`` + point index), diagnosed against the twin's
     prediction (``table=None``) or ``table``.  References are made once per point."""
-    params = MonitorParams()
+    params = twin_monitor_params()
     res = StudyResult()
     t0 = time.monotonic()
     for i, (rpm, load) in enumerate(points):

@@ -52,7 +52,7 @@ from mgs_monitor.baseline import BaselineTable, load_baseline_table
 from mgs_monitor.diagnosis import ERROR, UNKNOWN, WARN, diagnose, fault_score
 from mgs_monitor.monitor import ConditionMonitor, MonitorParams, WindowResult
 
-from mgs_twin.diagnosis.monitoring import SensorNoise, feed, is_steady
+from mgs_twin.diagnosis.monitoring import SensorNoise, feed, is_steady, twin_monitor_params
 from ..scenario import RPM_TO_RAD_S, ScenarioError, parse_scenario
 from .reference import (ReferenceSet, ReferenceSettings, TwinContext, TwinReference, build_twin_reference,
                         estimate_crack)
@@ -174,7 +174,8 @@ def diagnose_twin_windows(values: Callable[[], Iterable[Tuple[str, int, Any]]], 
     Returns {"windows": [WindowResult], "references": [TwinReference | None per
     window], "cost": {...}, "uncovered": {...}}.
     """
-    params = params or MonitorParams(z_pinion=ctx.geometry["z_pinion"], z_gear=ctx.geometry["z_gear"])
+    params = params or twin_monitor_params(ctx.step_us * 1000, z_pinion=ctx.geometry["z_pinion"],
+                                           z_gear=ctx.geometry["z_gear"])
     f_ns = None if t_from_s is None else int(t_from_s * 1e9)
     t_ns = None if t_to_s is None else int(t_to_s * 1e9)
     t0 = time.monotonic()

@@ -1066,10 +1066,10 @@ def wait_for_rig(bridge: RigBridgeNode, executor, wait_s: float,
 def rig_monitor(config: RigConfig) -> ConditionMonitor:
     """The monitor of the rig's signals: the twin's parameters and shipped healthy
     baseline / crack calibration (the same indicators as the twin's monitor)."""
-    from mgs_monitor.monitor import MonitorParams
     from mgs_twin.diagnosis.baselines import load_shipped
+    from mgs_twin.diagnosis.monitoring import twin_monitor_params
     table, calibrations = load_shipped()
-    p = MonitorParams(require_vibration=config.get("vibration") is not None,
+    p = twin_monitor_params(require_vibration=config.get("vibration") is not None,
                       require_current=config.get("currents") is not None)
     return ConditionMonitor(p, baseline=table, calibrations=calibrations)
 

@@ -142,7 +142,8 @@ def _ideal_pd(t, delta, windows, sigma) -> float:
 def run_cell_group(speed: float, load: float, bw: float, grid: MapGrid, log) -> List[Cell]:
     """Every noise level of one (speed, load, bandwidth): the physics runs once per crack."""
     from mgs_monitor.baseline import Baseline, BaselineTable
-    from mgs_monitor.monitor import ConditionMonitor, MonitorParams
+    from mgs_monitor.monitor import ConditionMonitor
+    from mgs_twin.diagnosis.monitoring import twin_monitor_params
     base = CaseSpec(speed_rpm=speed, load_nm=load, duration_s=grid.duration_s, settle_s=grid.settle_s)
     t1 = time.monotonic()
     runs = {d: _collect(CaseSpec(**{**asdict(base), "crack": d}), bw) for d in (0.0,) + tuple(grid.cracks)}
@@ -156,7 +157,7 @@ def run_cell_group(speed: float, load: float, bw: float, grid: MapGrid, log) -> 
     for sigma in grid.noises_a:
         samples, units = [], {}
         for seed in REF_SEEDS:
-            for r in _steady(_windows(runs[0.0], ConditionMonitor(MonitorParams()),
+            for r in _steady(_windows(runs[0.0], ConditionMonitor(twin_monitor_params()),
                                       SensorNoise(current_std=sigma, seed=seed)), settle_ns):
                 samples.append(r.indicators)
                 units.update(r.units)
@@ -168,7 +169,7 @@ def run_cell_group(speed: float, load: float, bw: float, grid: MapGrid, log) -> 
         for d in (0.0,) + tuple(grid.cracks):
             # one monitor, vibration fed: its "motor current" verdict reads the cur./iq. indicators only
             # (mgs_monitor.diagnosis.subsystem_of), i.e. it is the current-only verdict
-            wv = _steady(_windows(runs[d], ConditionMonitor(MonitorParams(), baseline=table), noise), settle_ns)
+            wv = _steady(_windows(runs[d], ConditionMonitor(twin_monitor_params(), baseline=table), noise), settle_ns)
             wc = wv
             vib[d] = float(np.mean([r.diagnosis.levels["gear mesh"] in ALARM for r in wv])) if wv else float("nan")
             cur[d] = float(np.mean([r.diagnosis.levels["motor current"] in ALARM for r in wc])) if wc else float("nan")

@@ -229,6 +229,8 @@ class RigConfig:
                                  f"both tooth counts of the first stage, got {st.driver_teeth} / "
                                  f"{st.driven_teeth} (the rig-bag path, mgs diagnose --rig, does not)")
         ch = self.vibration_channels[0]
+        # the rig config does not describe its drive's speed loop: MonitorParams.speed_loop_rate_hz
+        # keeps its 0 (no speed-sampling aliases fitted) unless an override gives the rate
         kw = dict(z_pinion=st.driver_teeth, z_gear=st.driven_teeth, pole_pairs=self.pole_pairs,
                   vibration_channel=ch.name, vibration_unit=ch.unit,
                   meshes=tuple(g.mesh_orders().items()), shafts=tuple(g.shaft_orders().items()))

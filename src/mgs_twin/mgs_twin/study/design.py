@@ -413,11 +413,12 @@ def scenario_of(run: RunSpec):
 
 
 def monitor_params(run: RunSpec, where: str = "monitor"):
-    """The run's ``MonitorParams`` (defaults with its ``monitor.*`` values), range-checked."""
-    from mgs_monitor.monitor import MonitorParams
+    """The run's ``MonitorParams`` (the twin's at its step, with its ``monitor.*`` values), range-checked."""
     from ..config import apply_overrides
+    from ..diagnosis.monitoring import twin_monitor_params
+    base = twin_monitor_params(int(round(run.step_us * 1000)))
     ov = run.parameters().get("monitor")
-    return apply_overrides(MonitorParams(), ov, where) if ov else MonitorParams()
+    return apply_overrides(base, ov, where) if ov else base
 
 
 def validate_run(run: RunSpec, where: str) -> None:
