@@ -126,7 +126,7 @@ def test_healthy_where_the_speed_loop_aliases_a_mesh_harmonic_onto_a_current_lin
     for r in where_mesh_aliases_cross_the_current_lines:
         cur = r.subsystems["motor current"]
         assert len(cur) >= 4, (r.rpm, cur)
-        # the first steady window (0.7-0.9 s) may still read the start-up's settling i_q
-        # (docs/design.md, "Mesh harmonics aliased by the speed loop"); no other window alarms
-        assert "ERROR" not in cur and all(lv == "OK" for lv in cur[1:]), (r.rpm, r.load, cur)
+        # every steady window, the first too (before the i_q of the noisy phases and the i_q
+        # transient test on the per-revolution range, the first read WARN at 1111 rpm)
+        assert all(lv == "OK" for lv in cur), (r.rpm, r.load, cur)
         assert majority_level(cur) == "OK" and r.verdict == "OK", (r.rpm, r.load, cur, r.levels)

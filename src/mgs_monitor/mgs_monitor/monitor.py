@@ -58,9 +58,13 @@ acceleration adds J·dω/dt to the mesh load (J_motor + J_pinion =
 0.5 % over three revolutions at 157 rad/s is 6.5 rad/s², 0.18 N*m, under
 4 % of the nominal 5 N*m.  Load threshold: 10 % of the mean load, floored
 at 0.3 N*m (``transient_load_rel``, ``transient_load_abs``).  The speed loop
-settles more slowly than the speed: a window in which the mean i_q of the
-first and the last revolution differ by more than 1 % (floor 0.05 A;
-``transient_iq_rel``, ``transient_iq_abs``) is a transient too.  Counted in
+settles more slowly than the speed: a window whose per-revolution mean i_q
+span more than 1 % of their mean (floor 0.05 A; ``transient_iq_rel``,
+``transient_iq_abs``) is a transient too.  The range, not the first and the
+last revolution's difference (until the ninth session), as for the speed: an
+overshoot that comes back within the window (1235 rpm, 4.19 N*m, the window at
+0.64-0.83 s: window means 3.86 A, then 4.01, 4.07 A steady) passed the
+difference and read iq.gfr_db 23 dB above the table, a healthy WARN.  Counted in
 ``windows_transient``.
 
 Call ``poll`` after each exchange step (buffers are trimmed there) and
@@ -171,7 +175,7 @@ class MonitorParams:
         0.01, "1", "measured on the twin (default scenario, 1000 rpm): the mean i_q of the first and "
         "last revolution of a window differ by 2.4 % while the speed loop settles after the start-up "
         "ramp (that window raised a motor-current WARN on a healthy gearbox), 0.35 % in the next "
-        "window, < 0.05 % when steady", 0.0, 10.0)
+        "window, < 0.05 % when steady; the test is on the range of the per-revolution means", 0.0, 10.0)
     transient_iq_abs: float = param(
         0.05, "A", "assumed: floor of the i_q-change threshold (near no load)", 0.0, 1e6)
 
@@ -722,16 +726,19 @@ class ConditionMonitor:
         t = s.times_s(i_a, i_b, self.shaft.epoch_ns)
         th = hermite_eval(t, sh[0], sh[1], sh[2])
         # torque-producing current still settling (the speed loop's integrator after a
-        # ramp or step): first vs last revolution mean i_q (module docstring, 'Transients')
+        # ramp or step): the range of the per-revolution mean i_q, as for the speed
+        # (module docstring, 'Transients')
         rev = np.floor((th - th[0]) / TWO_PI).astype(int)
-        first, last = x[3][rev == 0], x[3][rev == R - 1]
-        if first.size and last.size:
-            q1, q2 = float(first.mean()), float(last.mean())
-            limit = max(p.transient_iq_rel * 0.5 * abs(q1 + q2), p.transient_iq_abs)
-            if abs(q2 - q1) > limit:
-                self._iq_transient = (f"transient: i_q changed {q2 - q1:+.3g} A over the window "
-                                      f"({q1:.4g} -> {q2:.4g} A; steady within ±{limit:.3g} A): the "
-                                      f"speed loop is settling, not compared with the steady baseline")
+        means = [float(x[3][rev == k].mean()) for k in range(R) if np.any(rev == k)]
+        if len(means) >= 2:
+            lo, hi = min(means), max(means)
+            limit = max(p.transient_iq_rel * abs(float(np.mean(means))), p.transient_iq_abs)
+            if hi - lo > limit:
+                change = math.copysign(hi - lo, means[-1] - means[0])
+                self._iq_transient = (f"transient: i_q changed {change:+.3g} A over the window "
+                                      f"(per-revolution means {means[0]:.4g} -> {means[-1]:.4g} A, range "
+                                      f"{lo:.4g}..{hi:.4g}; steady within ±{limit:.3g} A): the speed loop "
+                                      f"is settling, not compared with the steady baseline")
         phases = {"abc": x[0:3], "a": x[0:1], "b": x[1:2], "c": x[2:3]}[p.current_channel]
         aliases = aliased_mesh_lines(th, t, p.z_pinion, p.speed_loop_rate_hz, p.alias_mesh_harmonics,
                                      p.sidebands + 1.0)

@@ -27,8 +27,15 @@ the monitored vibration channel (``vibration_std``, default 0.02 m/s² rms ≈
 2 mg: a general-purpose 100 mV/g IEPE accelerometer with its DAQ over a
 10 kHz band, e.g. 1-2 mg rms broadband) and to each phase current
 (``current_std``, default 0.01 A rms: a Hall/fluxgate probe of 25-50 A range
-at ~0.03 % of range plus a 16-bit ADC).  i_q is the drive's own value and
-is passed as it is (its noise is the drive's: ``DriveParams.encoder_noise``).
+at ~0.03 % of range plus a 16-bit ADC).  The i_q the monitor reads is what
+a drive computes from its measured phase currents: the Park transform of the
+noisy phases with the drive's electrical angle (:meth:`SensorNoise.currents`),
+i.e. i_q plus the noise's q-axis part, of rms sqrt(2/3)·``current_std`` for
+independent phases.  (Until the ninth session i_q was passed exact: its lines
+then sat at −100 to −150 dB re the mean, where numerics, the start-up's tail and
+mesh harmonics aliased by the speed loop moved them by 30-50 dB between the
+grid's nodes and a healthy run read WARN or ERROR; a drive's own i_q has a noise
+floor near −85 dB re its mean over a 4-revolution window.)
 The noise of a frame is drawn from Philox keyed (seed, stream) at counter
 t0_ns (``SensorNoise._normal``), so it is a function of the seed and the
 sample times only: the monitor node and the
@@ -98,13 +105,29 @@ class SensorNoise:
             return samples
         return samples + self.vibration_std * self._normal(1, t0_ns, samples.shape)
 
-    def currents(self, t0_ns: int, i_a, i_b, i_c):
-        """The three phase currents with independent noise added."""
+    def currents(self, t0_ns: int, i_a, i_b, i_c, i_d, i_q):
+        """The three phase currents [A] with independent noise added, and the i_q [A] a
+        drive computes from them: the amplitude-invariant Park transform of the noisy
+        phases (Eq. 1's inverse) at the drive's electrical angle θ_e, recovered from the
+        exact currents as ∠(i_α + j·i_β) − atan2(i_q, i_d) (any angle where the current
+        is zero: the noise is isotropic in α-β).  Returns (i_a, i_b, i_c, i_q)."""
         if self.current_std == 0:
-            return i_a, i_b, i_c
+            return i_a, i_b, i_c, i_q
         x = np.array((i_a, i_b, i_c), dtype=float)
-        x += self.current_std * self._normal(2, t0_ns, x.shape)
-        return x[0], x[1], x[2]
+        n = self.current_std * self._normal(2, t0_ns, x.shape)
+        x += n
+        return x[0], x[1], x[2], np.asarray(i_q, dtype=float) + q_axis_noise(i_a, i_b, i_c, i_d, i_q, n)
+
+
+def q_axis_noise(i_a, i_b, i_c, i_d, i_q, noise: np.ndarray) -> np.ndarray:
+    """The q-axis part [A] of phase-current noise ``noise`` (3, n) [A] as a drive's Park
+    transform sees it (amplitude-invariant, mgs_controller.transforms) at its electrical
+    angle θ_e, recovered from the exact currents: θ_e = ∠(i_α + j·i_β) − atan2(i_q, i_d)
+    (:meth:`SensorNoise.currents`; the rig emulators add their noise the same way)."""
+    from mgs_controller.transforms import clarke, park
+    alpha, beta = clarke(np.asarray(i_a, dtype=float), np.asarray(i_b, dtype=float), np.asarray(i_c, dtype=float))
+    theta = np.arctan2(beta, alpha) - np.arctan2(np.asarray(i_q, dtype=float), np.asarray(i_d, dtype=float))
+    return park(*clarke(noise[0], noise[1], noise[2]), theta)[1]
 
 
 #: The default sensor model of the twin's monitor (live and offline).
@@ -134,8 +157,8 @@ def feed(monitor: ConditionMonitor, port: str, stamp_ns: int, value: Any,
                 channels, samples = (ch,), noise.vibration_channel(value.t0_ns, samples[i:i + 1])
             monitor.push_vibration(value.t0_ns, value.sample_rate, channels, samples)
     elif port == "drive":
-        i_a, i_b, i_c = noise.currents(value.t0_ns, value.i_a, value.i_b, value.i_c)
-        monitor.push_current(value.t0_ns, 1e9 / value.sample_period_ns, i_a, i_b, i_c, value.i_q)
+        i_a, i_b, i_c, i_q = noise.currents(value.t0_ns, value.i_a, value.i_b, value.i_c, value.i_d, value.i_q)
+        monitor.push_current(value.t0_ns, 1e9 / value.sample_period_ns, i_a, i_b, i_c, i_q)
 
 
 def feed_bytes(monitor: ConditionMonitor, port: str, data: bytes,

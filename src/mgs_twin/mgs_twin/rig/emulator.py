@@ -18,13 +18,14 @@ topic               type                               content, rate
 /rig/speed_ref      std_msgs/Float64                   speed reference [rpm]; 10 Hz
 /rig/accel          mgs_interfaces/VibrationFrame      bearing-housing accelerations [m/s^2] + noise,
                                                        20 kHz in frames of 10 ms
-/rig/currents       mgs_interfaces/DriveFrame          phase currents [A] + noise, i_q; 10 kHz in
-                                                       frames of 10 ms
+/rig/currents       mgs_interfaces/DriveFrame          phase currents [A] + noise, i_q from the noisy
+                                                       phases; 10 kHz in frames of 10 ms
 ==================  =================================  =======================================
 
 Sensor noise (white Gaussian, the levels of :class:`mgs_twin.diagnosis.monitoring.SensorNoise`):
 0.02 m/s^2 rms on each accelerometer channel, 0.01 A rms on each phase
-current, 0.02 N*m rms on the torque flange.  ``--drop P``: each 10 ms frame
+current (and in i_q its q-axis part, monitoring.q_axis_noise, as a drive computes i_q
+from the phases it measures), 0.02 N*m rms on the torque flange.  ``--drop P``: each 10 ms frame
 of each topic is lost with probability P, and a vibration frame is
 published late (after the next one) with probability P/2.  ``--pause-at S
 --pause-for S``: the drivers stop publishing (the physics keeps running), a
@@ -49,6 +50,7 @@ from typing import Any, Dict, List, Optional, Tuple
 
 import numpy as np
 
+from mgs_twin.diagnosis.monitoring import q_axis_noise
 from mgs_twin.lockstep.participants import build_models
 from mgs_twin.scenario import load_scenario
 from mgs_twin.lockstep.schedule import Event, OperatingSchedule, ParticipantCore, wire
@@ -247,12 +249,15 @@ def run_emulator(opts: EmulatorOptions, *, domain_id: Optional[int] = None, log=
                     pub_vib.publish(held)
                     held = None
                 published += 1
-            # phase currents, 10 kHz (i_q: the drive's own value)
+            # phase currents, 10 kHz, and the i_q the drive computes from them as measured
             df = out["drive"]
             cur = {name: np.concatenate([getattr(v, name) for _, v in df]) for name in ("i_a", "i_b", "i_c", "i_q")}
+            i_d = np.concatenate([v.i_d for _, v in df])
             n = cur["i_a"].size
-            for name in ("i_a", "i_b", "i_c"):
-                cur[name] = cur[name] + CUR_NOISE * rng.standard_normal(n)
+            noise = np.stack([CUR_NOISE * rng.standard_normal(n) for _ in range(3)])
+            cur["i_q"] = cur["i_q"] + q_axis_noise(cur["i_a"], cur["i_b"], cur["i_c"], i_d, cur["i_q"], noise)
+            for j, name in enumerate(("i_a", "i_b", "i_c")):
+                cur[name] = cur[name] + noise[j]
             empty = np.empty(0)
             frame = DriveFrame(t0_ns=epoch_ns + df[0][1].t0_ns, sample_period_ns=df[0][1].sample_period_ns,
                                i_d=empty, u_d=empty, u_q=empty, torque=empty, omega_e=empty,

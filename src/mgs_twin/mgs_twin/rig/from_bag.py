@@ -27,7 +27,7 @@ once a second.
 Noise is in the data, never drawn while publishing: a twin bag holds the
 models' noise-free outputs, so at load time the sensor noise of the physics
 emulator is added once (0.02 m/s² rms on each accelerometer, 0.01 A on each
-phase current, 0.02 N·m on the torque flange; seeded by ``seed``; ``noise=False``
+phase current and its q-axis part in i_q, 0.02 N·m on the torque flange; seeded by ``seed``; ``noise=False``
 leaves the data as recorded); a loop repeats the same noise, as a recording
 would.  An imported recording already has its sensors' noise and gets none.
 
@@ -226,7 +226,7 @@ def _load_twin(bag: Path, bi, opts: FromBagOptions) -> Recording:
                     continue
                 cur_period = int(v.sample_period_ns) if cur_period is None else cur_period
                 cur_t0.append(int(v.t0_ns))
-                cur_x.append(np.vstack([v.i_a, v.i_b, v.i_c, v.i_q]))
+                cur_x.append(np.vstack([v.i_a, v.i_b, v.i_c, v.i_q, v.i_d]))
     except FromBagError:
         raise
     except Exception as exc:  # noqa: BLE001 - a damaged bag: named, not a traceback
@@ -269,11 +269,14 @@ def _load_twin(bag: Path, bi, opts: FromBagOptions) -> Recording:
     frame_end = (np.arange(k_frames) + 1) * FRAME_NS - (out_t[1] - out_t[0] if len(out_t) > 1 else 0)
     brake = out_tau[np.clip(np.searchsorted(out_t, frame_end), 0, len(out_tau) - 1)]
     vib = np.array(vib[:, iv:iv + k_frames * nv])
-    cur = np.array(cur[:, ic:ic + k_frames * nc])
+    cur, i_d = np.array(cur[:4, ic:ic + k_frames * nc]), cur[4, ic:ic + k_frames * nc]
     if opts.noise:               # the sensors' noise, once, into the data (module docstring)
+        from mgs_twin.diagnosis.monitoring import q_axis_noise
         rng = np.random.default_rng(opts.seed + 2000)
         vib += VIB_NOISE * rng.standard_normal(vib.shape)
-        cur[:3] += CUR_NOISE * rng.standard_normal(cur[:3].shape)
+        n = CUR_NOISE * rng.standard_normal(cur[:3].shape)
+        cur[3] += q_axis_noise(cur[0], cur[1], cur[2], i_d, cur[3], n)     # the drive's i_q: from the noisy phases
+        cur[:3] += n
         brake = brake + TORQUE_NOISE * rng.standard_normal(brake.shape)
     if scen is not None:
         speed = np.array([scen.value("speed_ref", t_a + (k + 1) * FRAME_NS) * 60 / (2 * math.pi)
