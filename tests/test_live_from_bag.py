@@ -70,7 +70,7 @@ def test_frames_are_the_bags_data_at_its_own_times(live_recordings):
     """Without noise the published arrays are the bag's: encoder = gearbox/state at every
     1 ms stamp, accelerometers = the 8 bearing channels of gearbox/vibration, the currents =
     motor/state, all cut into 10 ms frames from --from on; with noise the difference has the
-    sensors' rms (0.02 m/s², 0.01 A), seeded."""
+    sensors' rms (0.02 m/s², 0.01 A, and in i_q that current noise's q-axis part), seeded."""
     from mgs_twin.bag import read_messages
     from mgs_twin.rig.emulator import ACCEL_CHANNELS
     from mgs_twin.wire.conversions import PORTS
@@ -98,7 +98,9 @@ def test_frames_are_the_bags_data_at_its_own_times(live_recordings):
     d = noisy.vib - rec.vib
     assert np.std(d) == pytest.approx(0.02, rel=0.01) and abs(np.mean(d)) < 1e-3
     assert np.std(noisy.cur[:3] - rec.cur[:3]) == pytest.approx(0.01, rel=0.01)
-    assert np.array_equal(noisy.cur[3], rec.cur[3])                # i_q: the drive's own value
+    # i_q: what the drive computes from the noisy phases, their noise's q-axis part (rms
+    # sqrt(2/3) x 0.01 A for independent phases; monitoring.q_axis_noise), within 2 % (110k samples)
+    assert np.std(noisy.cur[3] - rec.cur[3]) == pytest.approx(0.01 * math.sqrt(2 / 3), rel=0.02)
     again = load_recording(bag, FromBagOptions(noise=True, start_s=1.0, seed=7))
     assert np.array_equal(again.vib, noisy.vib)
     # a loop is cut at a whole number of pinion revolutions (within a frame: 60 deg at 1000 rpm)
