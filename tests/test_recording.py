@@ -379,6 +379,18 @@ def test_record_only_chosen_topics_and_unknown_names(tmp_path, domain_id, capfd)
             err = capfd.readouterr().err
             assert f"no topic {bad}" in err and "choices: /mgs/controller/command" in err, err
             assert not target.exists()
+        # a bag folder in the way (ros2 bag record's rule: a new or empty folder) likewise, and
+        # what is there is left as it was
+        full = tmp_path / "full"
+        full.mkdir()
+        (full / "keep.txt").write_text("earlier work")
+        plain = tmp_path / "plain"
+        plain.write_text("a file")
+        for target, words in ((full, "exists and is not empty"), (plain, "exists and is not a folder")):
+            assert cli.main(["run", "--duration", "0.05", "--bag", str(target), "--domain", str(domain_id)]) == 2
+            err = capfd.readouterr().err
+            assert f"bag folder {target} {words}: choose another --bag" in err and "in use" not in err, err
+        assert (full / "keep.txt").read_text() == "earlier work" and plain.read_text() == "a file"
     assert cli.main(["run", "--duration", "0.05", "--no-bag", "--exclude", "/clock"]) == 2
     assert "--no-bag" in capfd.readouterr().err
     assert cli.main(["run", "--duration", "0.05", "--bag", str(tmp_path / "x"), "--topics", "/clock",

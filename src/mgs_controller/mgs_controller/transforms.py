@@ -23,9 +23,10 @@ from __future__ import annotations
 
 import numpy as np
 
-_SQRT3 = float(np.sqrt(3.0))
+#: √3, as the Clarke transform uses it (public: the drive's compiled frame uses the same constant)
+SQRT3 = float(np.sqrt(3.0))
 
-__all__ = ["clarke", "inverse_clarke", "park", "inverse_park", "abc_to_dq", "dq_to_abc"]
+__all__ = ["SQRT3", "clarke", "inverse_clarke", "park", "inverse_park", "abc_to_dq", "dq_to_abc"]
 
 
 def clarke(a, b, c):
@@ -45,7 +46,7 @@ def clarke(a, b, c):
     b = np.asarray(b, dtype=float)
     c = np.asarray(c, dtype=float)
     alpha = (2.0 / 3.0) * (a - 0.5 * (b + c))
-    beta = (b - c) / _SQRT3
+    beta = (b - c) / SQRT3
     return alpha, beta
 
 
@@ -57,8 +58,8 @@ def inverse_clarke(alpha, beta):
     alpha = np.asarray(alpha, dtype=float)
     beta = np.asarray(beta, dtype=float)
     a = alpha
-    b = -0.5 * alpha + 0.5 * _SQRT3 * beta
-    c = -0.5 * alpha - 0.5 * _SQRT3 * beta
+    b = -0.5 * alpha + 0.5 * SQRT3 * beta
+    c = -0.5 * alpha - 0.5 * SQRT3 * beta
     return a, b, c
 
 

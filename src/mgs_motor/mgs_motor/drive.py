@@ -73,7 +73,7 @@ import numpy as np
 from numba import njit
 
 from mgs_controller.current_loop import CurrentLoopState, current_loop_step, limit_voltage, pi_sample
-from mgs_controller.transforms import _SQRT3, dq_to_abc
+from mgs_controller.transforms import SQRT3, dq_to_abc
 
 from . import pmsm
 from .inverter import svpwm_intervals
@@ -354,8 +354,8 @@ def _frame_sample(j, i_d, i_q, theta_e, n_p, l_d, l_q, phi_f, out_ia, out_ib, ou
     alpha = i_d * co - i_q * si
     beta = i_d * si + i_q * co
     out_ia[j] = alpha
-    out_ib[j] = -0.5 * alpha + 0.5 * _SQRT3 * beta
-    out_ic[j] = -0.5 * alpha - 0.5 * _SQRT3 * beta
+    out_ib[j] = -0.5 * alpha + 0.5 * SQRT3 * beta
+    out_ic[j] = -0.5 * alpha - 0.5 * SQRT3 * beta
     out_torque[j] = 1.5 * n_p * ((l_d * i_d + phi_f) * i_q - (l_q * i_q) * i_d)
 
 

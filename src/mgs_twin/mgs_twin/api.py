@@ -168,6 +168,8 @@ def run_twin(scenario: Scenario, *, bag_dir: Optional[Path] = None, record: bool
         if not record:
             raise ValueError("--topics / --exclude-topics choose what is recorded: not with --no-bag")
         selected = select_recorded_topics(topics, exclude_topics, namespace)
+    if record and bag_dir is not None:
+        _check_bag_folder(Path(bag_dir))        # likewise a bag folder in the way
     domain = effective_domain(domain_id)
     run = describe_run(f"run {scenario.name!r} (mgs run)", layout="processes" if processes else "one process",
                        bag=bag_dir if record else "none")
@@ -176,6 +178,14 @@ def run_twin(scenario: Scenario, *, bag_dir: Optional[Path] = None, record: bool
                          domain_id=domain_id, compression=compression, log=log, timeout_s=timeout_s,
                          parameters=parameters, selected=selected, rcl_args=rcl_args,
                          namespace=namespace, recorder_options=recorder_options)
+
+
+def _check_bag_folder(bag_dir: Path) -> None:
+    """Refuse a bag folder that is a file or holds anything (ros2 bag record's rule)."""
+    if bag_dir.exists() and not bag_dir.is_dir():
+        raise FileExistsError(f"bag folder {bag_dir} exists and is not a folder: choose another --bag")
+    if bag_dir.exists() and any(bag_dir.iterdir()):
+        raise FileExistsError(f"bag folder {bag_dir} exists and is not empty: choose another --bag")
 
 
 def _run_twin(scenario: Scenario, *, bag_dir, record, processes, rate, domain_id, compression, log,
@@ -197,10 +207,7 @@ def _run_twin(scenario: Scenario, *, bag_dir, record, processes, rate, domain_id
     if record:
         listeners["recorder"] = rec_listen
         bag_dir = Path(bag_dir) if bag_dir is not None else default_bag_dir(scenario)
-        if bag_dir.exists() and not bag_dir.is_dir():
-            raise FileExistsError(f"bag folder {bag_dir} exists and is not a folder: choose another --bag")
-        if bag_dir.exists() and any(bag_dir.iterdir()):
-            raise FileExistsError(f"bag folder {bag_dir} exists and is not empty: choose another --bag")
+        _check_bag_folder(bag_dir)
     spec = TwinSpec(scenario=scenario, physics="full", listeners=listeners, parameters=parameters or {},
                     namespace=namespace)
     metadata = {"scenario": scenario.text, "scenario_source": scenario.source,
