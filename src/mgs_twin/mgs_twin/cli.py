@@ -155,6 +155,10 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--bag", "-o", "--output", type=Path, metavar="DIR", dest="bag",
                    help="bag folder (ros2 bag record -o; default: a new folder in bags/)")
     r.add_argument("--no-bag", action="store_true", help="do not record")
+    r.add_argument("--no-verify", action="store_true",
+                   help="do not check an alarm of the run's verdict against the twin's own healthy prediction "
+                        f"at the run's operating point over the bag's last {VERIFY_S:g} s (mgs diagnose; "
+                        "default: checked when a bag was recorded)")
     r.add_argument("--topics", nargs="+", metavar="T",
                    help="record only these topics (ros2 bag record --topics; default: all the twin publishes)")
     r.add_argument("--exclude-topics", "--exclude", nargs="+", metavar="T", dest="exclude",
@@ -261,6 +265,34 @@ def _parser() -> argparse.ArgumentParser:
     return ap
 
 
+#: ``mgs run``'s check of an alarm covers the bag's last VERIFY_S simulated seconds [s]
+#: (the twin's healthy prediction costs ~7 s of batch twin per s of bag, 3 noise seeds).
+VERIFY_S = 3.0
+
+
+def _verify_alarm(rep) -> None:
+    """An alarm of the run's verdict (the healthy table, interpolated between its grid nodes)
+    checked against the twin's own healthy prediction at the run's measured operating point,
+    as ``mgs diagnose BAG`` does (docs/design.md, "The twin's own prediction checks an alarm")."""
+    from mgs_twin.diagnosis.monitoring import majority_level, steady_windows
+    steady = steady_windows(rep.windows)
+    subs = sorted({k for r in steady for k in r.diagnosis.levels})
+    alarmed = [s for s in subs if majority_level([r.diagnosis.levels.get(s, "UNKNOWN") for r in steady])
+               in ("WARN", "ERROR")]
+    if not alarmed:
+        return
+    t_from = max(0.0, rep.sim_s - VERIFY_S)
+    print(f"\n{', '.join(alarmed)} alarmed against the healthy table, which interpolates between its "
+          f"grid nodes; checked against the twin's own healthy prediction at the run's operating point"
+          + (f" over its last {VERIFY_S:g} s" if t_from > 0 else "") + " (mgs diagnose; --no-verify skips it):")
+    from .api import diagnose_bag
+    from mgs_twin.bag import BagError
+    try:
+        diagnose_bag(rep.bag_dir, figures=False, log=print, t_from=t_from or None)
+    except (ValueError, BagError, OSError) as exc:
+        print(f"mgs run: the check could not be made: {exc}", file=sys.stderr)
+
+
 def _run(a) -> int:
     from .api import run_twin
     from .bag import BagError
@@ -323,6 +355,8 @@ def _run(a) -> int:
         n = sum(rep.counts.values())
         print(f"bag: {rep.bag_dir} ({n} messages on {len(rep.counts)} topics); "
               f"`mgs diagnose {rep.bag_dir}` writes its report")
+        if not a.no_verify:
+            _verify_alarm(rep)
     return 0 if rep.ok else 1
 
 
