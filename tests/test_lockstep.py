@@ -8,6 +8,7 @@ test_twin_equivalence.py.
 from __future__ import annotations
 
 import signal
+import subprocess
 import time
 
 import pytest
@@ -100,8 +101,11 @@ def test_hung_participant_is_named(domain_id):
         if "procs" in state:
             state["procs"]["gearbox"].send_signal(signal.SIGCONT)
     assert not result.ok
-    assert "'gearbox'" in result.message and "stopped responding" in result.message, result.message
-    assert "'motor'" not in result.message, result.message
+    # the cause is named: the stopped process; a participant that went silent because it waits
+    # on the stopped one's data (a fresh-clone CI run saw the motor silent too) is named apart
+    cause = result.message.split("; silent behind it")[0]
+    assert "'gearbox'" in cause and "stopped responding" in cause, result.message
+    assert "its process is stopped" in cause and "'motor'" not in cause, result.message
     assert time.monotonic() - state["at"] < 6.0
 
 
@@ -211,3 +215,24 @@ def test_participant_dying_at_start_up_is_named_at_once(domain_id, monkeypatch):
     assert not result.ok
     assert "'gearbox'" in result.message and "exited with code 3" in result.message, result.message
     assert time.monotonic() - t0 < 15.0
+
+
+def test_a_stopped_process_is_told_from_a_waiting_one():
+    from mgs_twin.lockstep.runtime import process_stopped
+    p = subprocess.Popen(["sleep", "30"])
+    try:
+        assert process_stopped(p.pid) is None                # sleeping: waiting, not stopped
+        p.send_signal(signal.SIGSTOP)
+        deadline = time.monotonic() + 5
+        while process_stopped(p.pid) is None and time.monotonic() < deadline:
+            time.sleep(0.01)
+        assert process_stopped(p.pid) == "its process is stopped (SIGSTOP?)"
+        p.send_signal(signal.SIGCONT)
+        deadline = time.monotonic() + 5
+        while process_stopped(p.pid) is not None and time.monotonic() < deadline:
+            time.sleep(0.01)
+        assert process_stopped(p.pid) is None
+    finally:
+        p.kill()
+        p.wait()
+    assert process_stopped(p.pid) is None                    # gone

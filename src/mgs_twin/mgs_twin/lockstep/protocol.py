@@ -384,7 +384,8 @@ class CoordinatorNode(Node):
                  namespace: str = "mgs", context=None, pacing: str = "asap", rate: float = 1.0,
                  window_steps: int = DEFAULT_WINDOW_STEPS, stall_timeout_s: float = 3.0,
                  startup_timeout_s: float = 60.0, on_progress: Optional[Callable[[int], None]] = None,
-                 is_alive: Optional[Callable[[str], Optional[str]]] = None, publish_clock: bool = True):
+                 is_alive: Optional[Callable[[str], Optional[str]]] = None, publish_clock: bool = True,
+                 is_stopped: Optional[Callable[[str], Optional[str]]] = None):
         super().__init__("coordinator", namespace=namespace, context=context)
         if pacing not in ("asap", "realtime", "paused"):
             raise ValueError(f"pacing must be asap, realtime or paused, got {pacing!r}")
@@ -398,6 +399,9 @@ class CoordinatorNode(Node):
         self.startup_timeout_s = startup_timeout_s
         self.on_progress = on_progress
         self.is_alive = is_alive
+        #: name -> why its process is stopped (e.g. SIGSTOP), or None: a stall names the
+        #: stopped ones as its cause, the others that went silent after them apart
+        self.is_stopped = is_stopped
         self.done: Future = Future()
         self.progress: Dict[str, int] = {}
         self.ready: set = set()
@@ -552,10 +556,17 @@ class CoordinatorNode(Node):
         silent = sorted(p for p in self.participants
                         if now - self.last_heard.get(p, 0.0) > self.stall_timeout_s)
         if silent:
-            where = ", ".join(f"{p!r} at t = {self.progress[p] * 1e-9:.6f} s" for p in silent)
+            stopped = {p: self.is_stopped(p) for p in silent} if self.is_stopped is not None else {}
+            cause = [p for p in silent if stopped.get(p)] or silent
+            where = ", ".join(f"{p!r} at t = {self.progress[p] * 1e-9:.6f} s"
+                              + (f" ({stopped[p]})" if stopped.get(p) else "") for p in cause)
+            behind = [p for p in silent if p not in cause]
+            # a stopped process can hold the others up where they wait for its data (a shared-
+            # memory port it held, a reliable sample it never resent): those are named apart
             return (f"participant(s) {where} stopped responding: no report for "
                     f"{self.stall_timeout_s:g} s (process died or a step hangs); run stalled at "
-                    f"t = {m * 1e-9:.6f} s")
+                    f"t = {m * 1e-9:.6f} s"
+                    + (f"; silent behind it: {', '.join(repr(p) for p in behind)}" if behind else ""))
         waits = "; ".join(f"{p!r} waits for {self.waiting_for.get(p) or 'nothing'}"
                           for p in self.participants)
         return f"run stalled at t = {m * 1e-9:.6f} s with every participant blocked: {waits}"

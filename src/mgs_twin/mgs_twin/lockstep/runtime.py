@@ -224,7 +224,13 @@ def run_multiprocess(spec: TwinSpec, *, domain_id: Optional[int] = None, timeout
             rc = procs[name].poll()
             return None if rc is None else f"its process exited with code {rc}"
 
-        with Twin(spec, domain_id=domain_id, local=(), is_alive=is_alive, **kwargs) as twin:
+        def is_stopped(name: str) -> Optional[str]:
+            return process_stopped(procs[name].pid) if name in procs else None
+
+        options = dict(kwargs.pop("coordinator_options", None) or {})
+        options.setdefault("is_stopped", is_stopped)
+        with Twin(spec, domain_id=domain_id, local=(), is_alive=is_alive, coordinator_options=options,
+                  **kwargs) as twin:
             result = twin.run(timeout_s=timeout_s)
         for p in procs.values():
             try:
@@ -234,6 +240,17 @@ def run_multiprocess(spec: TwinSpec, *, domain_id: Optional[int] = None, timeout
         return result
     finally:
         _end_processes(procs.values())
+
+
+def process_stopped(pid: int) -> Optional[str]:
+    """Why process ``pid`` does not run, if it is stopped (its /proc state T or t: SIGSTOP,
+    a debugger), else None (running, waiting, gone, or no /proc)."""
+    try:
+        with open(f"/proc/{int(pid)}/stat", "rb") as f:
+            state = f.read().rsplit(b")", 1)[1].split()[0]
+    except (OSError, IndexError):
+        return None
+    return {b"T": "its process is stopped (SIGSTOP?)", b"t": "its process is held by a tracer"}.get(state)
 
 
 def _end_processes(procs, grace_s: float = 2.0) -> None:
