@@ -274,11 +274,8 @@ def _verify_alarm(rep) -> None:
     """An alarm of the run's verdict (the healthy table, interpolated between its grid nodes)
     checked against the twin's own healthy prediction at the run's measured operating point,
     as ``mgs diagnose BAG`` does (docs/design.md, "The twin's own prediction checks an alarm")."""
-    from mgs_twin.diagnosis.monitoring import majority_level, steady_windows
-    steady = steady_windows(rep.windows)
-    subs = sorted({k for r in steady for k in r.diagnosis.levels})
-    alarmed = [s for s in subs if majority_level([r.diagnosis.levels.get(s, "UNKNOWN") for r in steady])
-               in ("WARN", "ERROR")]
+    from mgs_twin.diagnosis.monitoring import majority_level, run_levels
+    alarmed = sorted(s for s, levels in run_levels(rep.windows).items() if majority_level(levels) in ("WARN", "ERROR"))
     if not alarmed:
         return
     t_from = max(0.0, rep.sim_s - VERIFY_S)

@@ -249,6 +249,15 @@ def run_crack_estimate(results: Sequence[WindowResult]) -> Optional[float]:
     return float(np.median(e)) if e else None
 
 
+def run_levels(results: Sequence[WindowResult]) -> Dict[str, List[str]]:
+    """Per subsystem (the last window's order), its level in each steady window of ``results``
+    (:func:`steady_windows`); the run's verdict is :func:`majority_level` of each."""
+    steady = steady_windows(results)
+    subs = list(results[-1].diagnosis.levels) if results else []
+    subs += sorted({k for r in steady for k in r.diagnosis.levels} - set(subs))
+    return {sub: [r.diagnosis.levels.get(sub, "UNKNOWN") for r in steady] for sub in subs} if steady else {}
+
+
 def summarize(results: List[WindowResult], current_map: bool = True) -> str:
     """Lines for a person: the last window's state per subsystem, with reasons; the run's
     verdict over its steady windows (:func:`majority_level`, with the count per level) and
@@ -273,8 +282,9 @@ def summarize(results: List[WindowResult], current_map: bool = True) -> str:
     steady = steady_windows(results)
     if steady:
         lines.append(f"run verdict over {len(steady)} steady windows (the level most hold):")
+        per_sub = run_levels(results)
         for sub in d.levels:
-            levels = [r.diagnosis.levels.get(sub, "UNKNOWN") for r in steady]
+            levels = per_sub[sub]
             counts = ", ".join(f"{lv} {levels.count(lv)}" for lv in LEVEL_ORDER if levels.count(lv))
             lines.append(f"  {sub:14s} {majority_level(levels):7s} ({counts})")
         est = run_crack_estimate(steady)
