@@ -210,6 +210,13 @@ class SimTimeGateway(Node):
         timer_ports = [p for d in self.decls.values() if d.trigger == "timer" for p in d.inputs]
         self._before_clock = [p for p in self.gated_ports if p in timer_ports]
         self._after_clock = [p for p in self.gated_ports if p not in timer_ports]
+        # with message-driven nodes only, /clock = t_{k+1} goes out as soon as every node has
+        # answered step k, while the twin computes the inputs of step k+1 (_on_output): the
+        # inputs come from another writer, and DDS does not order two writers' samples, so a
+        # /clock sent just before them could still be in flight when the node's input callback
+        # reads now() (a CI run: an answer to the inputs of 5 ms stamped 4 ms)
+        self._clock_early = all(d.trigger == "message" for d in self.decls.values())
+        self._clock_sent_k = 0
         # a node with period_steps N gets its inputs at its steps only: rclpy takes one message per
         # subscription and wait, so inputs of the steps between would still be queued when its timer fires
         self.period_steps = check_together(self.decls)
@@ -353,8 +360,9 @@ class SimTimeGateway(Node):
             self._first_acked = True
         if self._resent:
             self._settle_after_resend()
-        for kk in range(k, last + 1):
+        for kk in range(max(k, self._clock_sent_k + 1), last + 1):
             self._clock_pub.publish(clock_cdr(kk * self.dt_ns))
+        self._clock_sent_k = max(self._clock_sent_k, last)
         self._send(self._after_clock, t_due)
         self._released_at = self._resent_at = time.monotonic()
         self.steps_released += last - k + 1
@@ -439,6 +447,10 @@ class SimTimeGateway(Node):
                     return
                 if not self._hold(name, k):
                     return
+                if (self._clock_early and (k + 1) * self.dt_ns < self.end_ns
+                        and all(len(self._got[m]) == len(d.outputs) for m, d in self.decls.items())):
+                    self._clock_pub.publish(clock_cdr((k + 1) * self.dt_ns))
+                    self._clock_sent_k = k + 1
                 bridge._run()
             return
         who = ", ".join(self.publishers_of(name, port)) or "?"      # graph query: only on the error path
