@@ -5,7 +5,8 @@ grid nodes; a healthy twin at 415 rpm, 2.33 N*m (between the 380/475 rpm and 1.2
 nodes) has mesh sidebands 10 dB above the mesh line (vib.ser_mesh1 9.0 against 0.47/0.29 at the
 nodes; docs/design.md, "The twin's own prediction checks an alarm") and the table says ERROR
 in every window. The twin's own healthy prediction at the run's operating point (what
-``mgs diagnose BAG`` uses) says OK; ``mgs run`` prints both, the check last.
+``mgs diagnose BAG`` uses) says OK; ``mgs run`` prints both, the check last, ending on one
+line with the run's verdict.
 """
 from __future__ import annotations
 
@@ -36,6 +37,10 @@ def test_a_healthy_run_the_table_calls_error_is_checked_ok_by_the_twins_own_pred
     assert "gear mesh alarmed against the healthy table" in table
     assert _verdicts(checked) == ["OK"], checked          # the run's verdict, against the twin's prediction
     assert "twin's healthy prediction at 415.0 rpm, 2.330 N*m" in checked
+    assert "checked below against the twin's own prediction" in table     # the first verdict says so
+    last = out.strip().splitlines()[-1]                                   # the run's verdict, one line, last
+    assert last.startswith("verdict (the twin's own healthy prediction): gear mesh OK (table ERROR: not "
+                           "confirmed)"), last
     assert (bag / "report.json").is_file()
 
 

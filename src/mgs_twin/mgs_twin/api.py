@@ -18,7 +18,7 @@ import yaml
 
 from . import __version__
 from mgs_twin.diagnosis.monitoring import (MONITOR_PORTS, SensorNoise, default_monitor, feed_bytes, result_to_dict,
-                         summarize)
+                                           run_verdict, summarize)
 from .scenario import Scenario, parse_scenario
 from .shipped import checkout_root, default_bags_root
 
@@ -368,7 +368,7 @@ def _diagnose_twin_bag(bag_dir: Path, stored: Dict[str, str], ports: Dict[str, s
               "reference": ("table " + str(baseline)) if baseline else "twin's healthy prediction at the measured operating points",
               "window_span_s": [t_from, t_to],
               "windows": [window_dict(r, ref) for r, ref in zip(wins, refs)],
-              "diagnosis": summ, "summary": text}
+              "diagnosis": summ, "run_verdict": run_verdict(wins), "summary": text}
     out_dir = bag_dir if out_dir is None else Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     (out_dir / "report.json").write_text(json.dumps(report, indent=1, default=float))

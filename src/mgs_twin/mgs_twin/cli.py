@@ -270,12 +270,18 @@ def _parser() -> argparse.ArgumentParser:
 VERIFY_S = 3.0
 
 
+def _alarmed(windows) -> List[str]:
+    """The subsystems whose run verdict over ``windows`` is WARN or ERROR."""
+    from mgs_twin.diagnosis.monitoring import run_verdict
+    return sorted(s for s, level in run_verdict(windows).items() if level in ("WARN", "ERROR"))
+
+
 def _verify_alarm(rep) -> None:
     """An alarm of the run's verdict (the healthy table, interpolated between its grid nodes)
     checked against the twin's own healthy prediction at the run's measured operating point,
-    as ``mgs diagnose BAG`` does (docs/design.md, "The twin's own prediction checks an alarm")."""
-    from mgs_twin.diagnosis.monitoring import majority_level, run_levels
-    alarmed = sorted(s for s, levels in run_levels(rep.windows).items() if majority_level(levels) in ("WARN", "ERROR"))
+    as ``mgs diagnose BAG`` does (docs/design.md, "The twin's own prediction checks an alarm");
+    its verdict is printed last, on one line, as the run's."""
+    alarmed = _alarmed(rep.windows)
     if not alarmed:
         return
     t_from = max(0.0, rep.sim_s - VERIFY_S)
@@ -285,9 +291,17 @@ def _verify_alarm(rep) -> None:
     from .api import diagnose_bag
     from mgs_twin.bag import BagError
     try:
-        diagnose_bag(rep.bag_dir, figures=False, log=print, t_from=t_from or None)
+        report = diagnose_bag(rep.bag_dir, figures=False, log=print, t_from=t_from or None)
     except (ValueError, BagError, OSError) as exc:
         print(f"mgs run: the check could not be made: {exc}", file=sys.stderr)
+        return
+    from mgs_twin.diagnosis.monitoring import run_verdict
+    table = run_verdict(rep.windows)
+    checked = report["run_verdict"]
+    parts = ", ".join(f"{sub} {lv}" + (f" (table {table[sub]}: not confirmed)" if sub in alarmed
+                                       and lv not in ("WARN", "ERROR") else "")
+                      for sub, lv in checked.items())
+    print(f"verdict (the twin's own healthy prediction): {parts}")
 
 
 def _run(a) -> int:
@@ -344,6 +358,9 @@ def _run(a) -> int:
               f"{st.input_torque:.2f} N*m, output torque {st.output_torque:.2f} N*m, mesh force "
               f"{st.mesh_force:.1f} N, mesh stiffness {st.mesh_stiffness:.3g} N/m, DTE {st.dte * 1e6:.2f} um")
     print(summarize(rep.windows))
+    checked = not a.no_verify and rep.bag_dir is not None and rep.on_disk is None and _alarmed(rep.windows)
+    if checked:
+        print("  (the verdict against the healthy table: checked below against the twin's own prediction)")
     if rep.bag_dir is not None and rep.on_disk is not None:
         n = sum(rep.counts.values())
         print(f"bag: {rep.bag_dir} NOT closed: {rep.on_disk} messages on disk of {n} accepted; "
@@ -352,7 +369,7 @@ def _run(a) -> int:
         n = sum(rep.counts.values())
         print(f"bag: {rep.bag_dir} ({n} messages on {len(rep.counts)} topics); "
               f"`mgs diagnose {rep.bag_dir}` writes its report")
-        if not a.no_verify:
+        if checked:
             _verify_alarm(rep)
     return 0 if rep.ok else 1
 

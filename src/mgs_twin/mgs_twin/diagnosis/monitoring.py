@@ -258,6 +258,11 @@ def run_levels(results: Sequence[WindowResult]) -> Dict[str, List[str]]:
     return {sub: [r.diagnosis.levels.get(sub, "UNKNOWN") for r in steady] for sub in subs} if steady else {}
 
 
+def run_verdict(results: Sequence[WindowResult]) -> Dict[str, str]:
+    """Per subsystem, the run's verdict: :func:`majority_level` over its steady windows."""
+    return {sub: majority_level(levels) for sub, levels in run_levels(results).items()}
+
+
 def summarize(results: List[WindowResult], current_map: bool = True) -> str:
     """Lines for a person: the last window's state per subsystem, with reasons; the run's
     verdict over its steady windows (:func:`majority_level`, with the count per level) and
