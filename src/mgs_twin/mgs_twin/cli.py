@@ -156,7 +156,7 @@ def _parser() -> argparse.ArgumentParser:
                    help="bag folder (ros2 bag record -o; default: a new folder in bags/)")
     r.add_argument("--no-bag", action="store_true", help="do not record")
     r.add_argument("--no-verify", action="store_true",
-                   help="do not check an alarm of the run's verdict against the twin's own healthy prediction "
+                   help="do not check the run's verdict against the twin's own healthy prediction "
                         f"at the run's operating point over the bag's last {VERIFY_S:g} s (mgs diagnose; "
                         "default: checked when a bag was recorded)")
     r.add_argument("--topics", nargs="+", metavar="T",
@@ -265,43 +265,63 @@ def _parser() -> argparse.ArgumentParser:
     return ap
 
 
-#: ``mgs run``'s check of an alarm covers the bag's last VERIFY_S simulated seconds [s]
+#: ``mgs run``'s check of its verdict covers the bag's last VERIFY_S simulated seconds [s]
 #: (the twin's healthy prediction costs ~7 s of batch twin per s of bag, 3 noise seeds).
 VERIFY_S = 3.0
 
 
-def _alarmed(windows) -> List[str]:
-    """The subsystems whose run verdict over ``windows`` is WARN or ERROR."""
-    from mgs_twin.diagnosis.monitoring import run_verdict
-    return sorted(s for s, level in run_verdict(windows).items() if level in ("WARN", "ERROR"))
+def _levels_line(verdict, table=None) -> str:
+    """``verdict`` (subsystem -> level) on one line; against ``table``'s levels, a table alarm
+    the check does not confirm, and a check alarm the table missed, are named."""
+    alarm = ("WARN", "ERROR")
+    parts = []
+    for sub, lv in verdict.items():
+        t = (table or {}).get(sub)
+        note = ""
+        if t in alarm and lv not in alarm:
+            note = f" (table {t}: not confirmed)"
+        elif t is not None and t not in alarm and lv in alarm:
+            note = f" (table {t}: missed between its grid nodes)"
+        parts.append(f"{sub} {lv}{note}")
+    return ", ".join(parts)
 
 
-def _verify_alarm(rep) -> None:
-    """An alarm of the run's verdict (the healthy table, interpolated between its grid nodes)
-    checked against the twin's own healthy prediction at the run's measured operating point,
-    as ``mgs diagnose BAG`` does (docs/design.md, "The twin's own prediction checks an alarm");
-    its verdict is printed last, on one line, as the run's."""
-    alarmed = _alarmed(rep.windows)
-    if not alarmed:
-        return
-    t_from = max(0.0, rep.sim_s - VERIFY_S)
-    print(f"\n{', '.join(alarmed)} alarmed against the healthy table, which interpolates between its "
-          f"grid nodes; checked against the twin's own healthy prediction at the run's operating point"
-          + (f" over its last {VERIFY_S:g} s" if t_from > 0 else "") + " (mgs diagnose; --no-verify skips it):")
-    from .api import diagnose_bag
-    from mgs_twin.bag import BagError
-    try:
-        report = diagnose_bag(rep.bag_dir, figures=False, log=print, t_from=t_from or None)
-    except (ValueError, BagError, OSError) as exc:
-        print(f"mgs run: the check could not be made: {exc}", file=sys.stderr)
-        return
+def _unchecked(rep, no_verify: bool) -> Optional[str]:
+    """Why ``mgs run`` does not check the run's verdict (:func:`_check_verdict`), or None."""
+    return ("--no-verify" if no_verify else "no bag recorded" if rep.bag_dir is None
+            else "the bag was not closed" if rep.on_disk is not None
+            else "the run did not complete" if not rep.ok else None)
+
+
+def _check_verdict(rep, no_verify: bool) -> None:
+    """The run's verdict checked against the twin's own healthy prediction at the run's
+    measured operating point over the bag's last VERIFY_S s, as ``mgs diagnose BAG`` does
+    (docs/design.md, "The twin's own prediction checks the run's verdict"), and printed last,
+    on one line: the healthy table interpolates between its grid nodes, where a healthy twin
+    can be far from it (a pocket at 415 rpm, 2.33 N*m reads ERROR) and a 50 % crack can sit
+    inside its widened spread (missed in about 4 runs of 10 off the grid)."""
     from mgs_twin.diagnosis.monitoring import run_verdict
     table = run_verdict(rep.windows)
-    checked = report["run_verdict"]
-    parts = ", ".join(f"{sub} {lv}" + (f" (table {table[sub]}: not confirmed)" if sub in alarmed
-                                       and lv not in ("WARN", "ERROR") else "")
-                      for sub, lv in checked.items())
-    print(f"verdict (the twin's own healthy prediction): {parts}")
+    if not table:                       # no steady window: no verdict to check
+        return
+    why = _unchecked(rep, no_verify)
+    if why is None:
+        t_from = max(0.0, rep.sim_s - VERIFY_S)
+        print(f"\nthe run's verdict checked against the twin's own healthy prediction at the run's operating "
+              f"point" + (f" over its last {VERIFY_S:g} s" if t_from > 0 else "") +
+              " (mgs diagnose; --no-verify skips it):")
+        from .api import diagnose_bag
+        from mgs_twin.bag import BagError
+        try:
+            report = diagnose_bag(rep.bag_dir, figures=False, log=print, t_from=t_from or None)
+        except (ValueError, BagError, OSError) as exc:
+            why = f"the check could not be made: {exc}"
+        else:
+            if report["run_verdict"]:
+                print(f"verdict (the twin's own healthy prediction): {_levels_line(report['run_verdict'], table)}")
+                return
+            why = "the check found no steady window"
+    print(f"verdict (the healthy table, not checked: {why}): {_levels_line(table)}")
 
 
 def _run(a) -> int:
@@ -358,9 +378,9 @@ def _run(a) -> int:
               f"{st.input_torque:.2f} N*m, output torque {st.output_torque:.2f} N*m, mesh force "
               f"{st.mesh_force:.1f} N, mesh stiffness {st.mesh_stiffness:.3g} N/m, DTE {st.dte * 1e6:.2f} um")
     print(summarize(rep.windows))
-    checked = not a.no_verify and rep.bag_dir is not None and rep.on_disk is None and _alarmed(rep.windows)
-    if checked:
-        print("  (the verdict against the healthy table: checked below against the twin's own prediction)")
+    from mgs_twin.diagnosis.monitoring import run_verdict
+    if _unchecked(rep, a.no_verify) is None and run_verdict(rep.windows):
+        print("  (against the healthy table: checked below against the twin's own prediction)")
     if rep.bag_dir is not None and rep.on_disk is not None:
         n = sum(rep.counts.values())
         print(f"bag: {rep.bag_dir} NOT closed: {rep.on_disk} messages on disk of {n} accepted; "
@@ -369,8 +389,7 @@ def _run(a) -> int:
         n = sum(rep.counts.values())
         print(f"bag: {rep.bag_dir} ({n} messages on {len(rep.counts)} topics); "
               f"`mgs diagnose {rep.bag_dir}` writes its report")
-        if checked:
-            _verify_alarm(rep)
+    _check_verdict(rep, a.no_verify)
     return 0 if rep.ok else 1
 
 
