@@ -585,28 +585,52 @@ class TwinHandle:
         return [(s, dec(b)[1]) for s, b in sorted(self.probe.received[p], key=lambda x: x[0])
                 if hi is None or s <= hi]
 
-    def diagnosis(self, end_s: Optional[float] = None) -> List[Dict[str, Any]]:
-        """The twin's condition monitor (``mgs_twin.diagnosis.monitoring.default_monitor``) over what
-        the twin produced up to ``end_s`` (runs on to it first): one dict per analysis
-        window (``t_start_s``, ``t_end_s``, ``indicators``, ``levels`` per subsystem,
-        ``reasons``), as ``mgs diagnose`` reports them.  Needs the ports
-        ``drivetrain``, ``drive`` and ``vibration`` (the default ``ports``)."""
-        from mgs_twin.diagnosis.monitoring import default_monitor, feed, result_to_dict
+    def diagnosis(self, end_s: Optional[float] = None, reference: str = "table") -> List[Dict[str, Any]]:
+        """The twin's condition monitor over what the twin produced up to ``end_s`` (runs
+        on to it first), through the scenario's sensor noise: one dict per analysis window
+        (``t_start_s``, ``t_end_s``, ``indicators``, ``levels`` per subsystem, ``reasons``),
+        as ``mgs diagnose`` reports them.  Needs the ports ``drivetrain``, ``drive`` and
+        ``vibration`` (the default ``ports``).
+
+        reference : ``"table"`` (default) the shipped healthy table, interpolated between
+            its grid nodes, as the live monitor of ``mgs run``
+            (``mgs_twin.diagnosis.monitoring.default_monitor``); ``"twin"`` the twin's own
+            healthy prediction at each measured operating point, as ``mgs diagnose BAG``
+            and ``mgs run``'s check (``mgs_twin.diagnosis.twin_bag``; ~6 s of batch twin per
+            s of data): between the table's nodes it calls a healthy pocket ERROR and misses
+            50 % cracks the prediction finds (docs/design.md, "The twin's own prediction
+            checks the run's verdict").  The twin's own prediction runs the twin's own
+            controller and default parameters (a replaced participant is not in it).
+        """
+        from mgs_twin.diagnosis.monitoring import SensorNoise, default_monitor, feed, result_to_dict
+        if reference not in ("table", "twin"):
+            raise HarnessError(f"reference must be 'table' or 'twin', got {reference!r}")
         need = ("drivetrain", "drive", "vibration")
         lacking = [p for p in need if p not in self.ports]
         if lacking:
             raise HarnessError(f"the monitor needs ports {list(need)}; this twin does not collect {lacking} "
                                f"(pass ports= to the fixture)")
+        if reference == "twin" and self.spec.physics != "full":
+            raise HarnessError(f"reference='twin' predicts the full physics; this twin runs "
+                               f"physics={self.spec.physics!r}")
         msgs = sorted((s, i, p, v) for i, p in enumerate(need) for s, v in self.messages(p, end_s))
-        monitor = default_monitor()
+        noise = SensorNoise(seed=self.scenario.seed)          # as mgs run's monitor
+        if reference == "twin":
+            from mgs_twin.diagnosis.reference import TwinContext
+            from mgs_twin.diagnosis.twin_bag import diagnose_twin_windows
+            ctx = TwinContext(step_us=int(round(self.scenario.step_ns / 1000)), controller=self.scenario.controller,
+                              source="the twin under test")
+            res = diagnose_twin_windows(lambda: ((p, s, v) for s, _, p, v in msgs), ctx, noise, log=lambda _: None)
+            return [result_to_dict(w) for w in res["windows"]]
+        monitor = default_monitor(self.scenario.step_ns)
         for s, _, p, v in msgs:
-            feed(monitor, p, s, v)
+            feed(monitor, p, s, v, noise)
         return [result_to_dict(w) for w in monitor.poll() + monitor.flush()]
 
-    def verdict(self, end_s: Optional[float] = None) -> Dict[str, str]:
+    def verdict(self, end_s: Optional[float] = None, reference: str = "table") -> Dict[str, str]:
         """The monitor's levels per subsystem (``"OK"``, ``"WARN"``, ``"ERROR"``, ``"UNKNOWN"``)
-        in its last complete window up to ``end_s``; see :meth:`diagnosis`."""
-        windows = self.diagnosis(end_s)
+        in its last complete window up to ``end_s``, against ``reference``; see :meth:`diagnosis`."""
+        windows = self.diagnosis(end_s, reference)
         if not windows:
             raise TwinError(f"no complete monitor window up to t = {self.t:g} s: run the twin longer")
         return dict(windows[-1]["levels"])
