@@ -64,3 +64,38 @@ def test_no_verify_leaves_the_tables_verdict_alone(tmp_path, capfd, domain_id):
     assert CHECK not in out and "ERROR" in " ".join(_verdicts(out)), out
     assert out.strip().splitlines()[-1].startswith("verdict (the healthy table, not checked: --no-verify): "
                                                    "gear mesh ERROR"), out
+
+
+def test_ctrl_c_during_the_check_ends_it_at_once_and_the_bag_stays_whole(tmp_path, domain_id):
+    # the check is seconds of batch twin after the bag was closed: Ctrl-C there ends mgs run at
+    # once (exit 130), not after the check (it waited ~10 s before: the run's handler only noted it)
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    from mgs_twin.bag import info
+    bag = tmp_path / "bag"
+    env = dict(os.environ, PYTHONUNBUFFERED="1")
+    proc = subprocess.Popen([sys.executable, "-m", "mgs_twin.cli", "run", "--duration", "3", "--bag", str(bag),
+                             "--domain", str(domain_id)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, env=env)
+    try:
+        for line in proc.stdout:
+            if line.startswith(CHECK):
+                break
+        time.sleep(1.0)                          # inside the check's reference runs
+        t0 = time.monotonic()
+        proc.send_signal(signal.SIGINT)
+        rc = proc.wait(timeout=30)
+        took = time.monotonic() - t0
+        err = proc.stderr.read()
+    finally:
+        proc.kill()
+        proc.stdout.close()
+        proc.stderr.close()
+    assert rc == 130 and "mgs run: interrupted (Ctrl-C)" in err, (rc, err[-2000:])
+    assert took < 5.0, took
+    assert "Traceback" not in err, err[-2000:]
+    assert sum(info(bag).counts.values()) > 10_000           # the 3 s run, whole (12,111 messages)

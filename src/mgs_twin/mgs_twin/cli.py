@@ -312,8 +312,10 @@ def _check_verdict(rep, no_verify: bool) -> None:
               " (mgs diagnose; --no-verify skips it):")
         from .api import diagnose_bag
         from mgs_twin.bag import BagError
+        from .guard import interrupt
         try:
-            report = diagnose_bag(rep.bag_dir, figures=False, log=print, t_from=t_from or None)
+            with interrupt.raising():    # the bag is closed: Ctrl-C ends the check at once
+                report = diagnose_bag(rep.bag_dir, figures=False, log=print, t_from=t_from or None)
         except (ValueError, BagError, OSError) as exc:
             why = f"the check could not be made: {exc}"
         else:
@@ -437,12 +439,8 @@ def _is_live_bag(bag: Path) -> bool:
         return False
 
 
-class Terminated(KeyboardInterrupt):
-    """SIGTERM, raised in the main thread like Ctrl-C's KeyboardInterrupt (verbs other
-    than ``run`` and ``live``, which stop through :mod:`mgs_twin.guard.interrupt`)."""
-
-
 def _on_sigterm(signum, frame):
+    from .guard.interrupt import Terminated
     raise Terminated()
 
 
@@ -489,10 +487,11 @@ def main(argv: Optional[List[str]] = None) -> int:
                 return EXIT_SIGINT if sig == "SIGINT" else EXIT_SIGTERM
             return rc
         return _dispatch(a)
-    except Terminated:
-        print(f"\nmgs {verb}: terminated (SIGTERM)", file=sys.stderr)
-        return EXIT_SIGTERM
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as exc:
+        from .guard.interrupt import Terminated
+        if isinstance(exc, Terminated):
+            print(f"\nmgs {verb}: terminated (SIGTERM)", file=sys.stderr)
+            return EXIT_SIGTERM
         print(f"\nmgs {verb}: interrupted (Ctrl-C)", file=sys.stderr)
         return EXIT_SIGINT
     except BrokenPipeError:

@@ -16,7 +16,12 @@ import threading
 from contextlib import contextmanager
 from typing import Iterator, Optional
 
-_state = {"signal": None, "active": False}
+_state = {"signal": None, "active": False, "raising": False}
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised in the main thread like Ctrl-C's KeyboardInterrupt (the ``mgs`` verbs
+    other than ``run`` and ``live``, and the work after a run: :func:`raising`)."""
 
 
 def requested() -> Optional[str]:
@@ -28,6 +33,22 @@ def _on_signal(signum, _frame):
     if _state["signal"] is not None:           # the second one: do not wait for the run
         raise KeyboardInterrupt
     _state["signal"] = signal.Signals(signum).name
+    if _state["raising"]:
+        raise Terminated() if signum == signal.SIGTERM else KeyboardInterrupt
+
+
+@contextmanager
+def raising() -> Iterator[None]:
+    """Inside :func:`handling`, a block that SIGINT and SIGTERM interrupt at once
+    (KeyboardInterrupt, :class:`Terminated`; :func:`requested` names the signal): work after
+    the run, its bag closed, that has no protocol to stop through (``mgs run``'s check of
+    its verdict, seconds of batch twin)."""
+    before = _state["raising"]
+    _state["raising"] = True
+    try:
+        yield
+    finally:
+        _state["raising"] = before
 
 
 @contextmanager
