@@ -137,6 +137,25 @@ def test_import_refuses_what_it_cannot_read_naming_file_and_column(tmp_path):
         import_files([tmp_path / "bench.yaml"], rig, tmp_path / "o3", log=lambda s: None)
 
 
+def test_a_broken_csv_is_refused_naming_its_line_and_a_cut_gzip_as_such(tmp_path):
+    import gzip
+    rig = _rig(tmp_path)
+    (tmp_path / "cell.csv").write_text("acc,b\n1,2\n3,x\n")
+    (tmp_path / "row.csv").write_text("acc,b\n1,2\n3,4\n5\n")
+    (tmp_path / "empty.csv").write_text("")
+    (tmp_path / "header.csv").write_text("acc,b\n")
+    whole = gzip.compress(("acc,b\n" + "1,2\n" * 20000).encode())
+    (tmp_path / "cut.csv.gz").write_bytes(whole[: len(whole) // 2])
+    for name, pattern in [("cell.csv", r"cell.csv: .*line 3, column 2: 'x' is not a number"),
+                          ("row.csv", r"row.csv: .*line 4 has 1 columns, the rows before it 2"),
+                          ("empty.csv", r"empty.csv: the file is empty"),
+                          ("header.csv", r"header.csv: no data rows after the header row 'acc,b'"),
+                          ("cut.csv.gz", r"cut.csv.gz: the gzip file is cut short .*nothing imported")]:
+        with pytest.raises(ImportError_, match=pattern):
+            import_files([tmp_path / name], rig, tmp_path / "out", log=lambda s: None)
+        assert not (tmp_path / "out").exists()
+
+
 def test_a_recording_whose_sample_rate_contradicts_its_stamps_is_refused(tmp_path):
     from mgs_gearbox.ports import VibrationFrame
     from mgs_twin.bag import BagWriter

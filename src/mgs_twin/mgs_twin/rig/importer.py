@@ -29,6 +29,7 @@ What the bag holds (an ordinary rosbag2 MCAP bag, :mod:`mgs_twin.bag`):
 from __future__ import annotations
 
 import gzip
+import zlib
 import io
 import json
 from dataclasses import dataclass
@@ -67,7 +68,14 @@ class ImportReport:
 def _open_text(path: Path) -> str:
     raw = path.read_bytes()
     if path.suffix == ".gz" or raw[:2] == b"\x1f\x8b":
-        raw = gzip.decompress(raw)
+        try:
+            raw = gzip.decompress(raw)
+        except EOFError:
+            raise ImportError_(f"{path.name}: the gzip file is cut short (its compressed data end before the "
+                               f"end-of-stream marker; {len(raw)} bytes): an incomplete copy? nothing "
+                               f"imported") from None
+        except (gzip.BadGzipFile, zlib.error) as exc:
+            raise ImportError_(f"{path.name}: not a readable gzip file: {exc}; nothing imported") from None
     try:
         return raw.decode("utf-8-sig")
     except UnicodeDecodeError:
@@ -85,16 +93,41 @@ def _read_csv(path: Path) -> Tuple[Dict[str, np.ndarray], Optional[float]]:
     except ValueError:
         numeric_header = False
     body = text if numeric_header else rest
+    if not text.strip():
+        raise ImportError_(f"{path.name}: the file is empty")
+    if not body.strip():
+        raise ImportError_(f"{path.name}: no data rows after the header row {first.strip()[:80]!r}")
     try:
         data = np.loadtxt(io.StringIO(body), delimiter=delim, ndmin=2)
     except ValueError as exc:
-        raise ImportError_(f"{path.name}: not a numeric table after the header row: {exc}") from None
+        raise ImportError_(f"{path.name}: not a numeric table after the header row: "
+                           f"{_first_bad_line(body, delim, 1 if numeric_header else 2) or exc}") from None
     names = [str(i) for i in range(data.shape[1])] if numeric_header else head
     if len(names) != data.shape[1]:
         raise ImportError_(f"{path.name}: the header names {len(names)} columns, the rows have {data.shape[1]}")
     cols = {n: data[:, i] for i, n in enumerate(names)}
     cols.update({str(i): data[:, i] for i in range(data.shape[1])})
     return cols, None
+
+
+def _first_bad_line(body: str, delim: Optional[str], first_line: int) -> Optional[str]:
+    """Where ``body`` (the rows of a CSV, line ``first_line`` of its file on) stops being a
+    numeric table: the line number in the file and what is wrong there (None if nowhere)."""
+    width = None
+    for n, line in enumerate(body.splitlines(), start=first_line):
+        if not line.strip():
+            continue
+        cells = [c.strip() for c in (line.split(delim) if delim else line.split())]
+        if width is None:
+            width = len(cells)
+        if len(cells) != width:
+            return f"line {n} has {len(cells)} columns, the rows before it {width}"
+        for i, c in enumerate(cells, start=1):
+            try:
+                float(c)
+            except ValueError:
+                return f"line {n}, column {i}: {c[:40]!r} is not a number"
+    return None
 
 
 def _read_wav(path: Path) -> Tuple[Dict[str, np.ndarray], Optional[float]]:
