@@ -241,8 +241,9 @@ def test_a_stopped_process_is_told_from_a_waiting_one():
 def test_a_grant_the_executor_never_delivers_is_taken_from_the_reader(domain_id, monkeypatch):
     # A fresh-clone CI run stalled at t = 0: one participant reported "waits for horizon" for 3 s
     # while the coordinator had granted (and re-granted every 0.5 s) to the others of the process.
-    # Here the motor's grant subscription is hidden from the executor, so no notification of it
-    # ever reaches the executor: the participant takes the grants waiting in its reader itself.
+    # Here the motor's grant subscription is hidden from the executor when the node is added, so
+    # no notification of it ever reaches the executor: the node's DeliveryWatch takes the grants
+    # waiting in its reader (protocol.watch).
     from mgs_twin.lockstep import runtime
 
     events_executor = runtime.EventsExecutor
@@ -252,10 +253,19 @@ def test_a_grant_the_executor_never_delivers_is_taken_from_the_reader(domain_id,
             self._ex = events_executor(context=context)
 
         def add_node(self, node):
-            hidden = getattr(node, "_grant_sub", None) if node.get_name() == "motor" else None
-            if hidden is not None:
-                node._subscriptions.remove(hidden)
-            self._ex.add_node(node)
+            if node.get_name() != "motor":
+                return self._ex.add_node(node)
+
+            class Seen:          # the motor as the executor sees it: without its grant subscription
+                def __getattr__(self, name):
+                    return getattr(node, name)
+
+                @property
+                def subscriptions(self):
+                    return [s for s in node.subscriptions if s is not node._grant_sub]
+
+            self._seen = Seen()
+            self._ex.add_node(self._seen)
 
         def __getattr__(self, name):
             return getattr(self._ex, name)
@@ -265,6 +275,6 @@ def test_a_grant_the_executor_never_delivers_is_taken_from_the_reader(domain_id,
     result, msgs = _run(spec, domain_id)
     assert result.ok, result.message
     assert len(msgs["drive"]) == spec.scenario.n_steps + 1      # the motor stepped every step
-    # polled every 5 ms once a grant was missed (1.1 s here); were it polled only by the 0.5 s
-    # heartbeat of a blocked participant, the ~15 grants of 1000 steps would take ~7.5 s
-    assert result.wall_s < 5.0, result.wall_s
+    # polled every 5 ms once a grant was found late; were it polled only by the 0.25 s sweep,
+    # the ~15 grants of 1000 steps would take ~4 s
+    assert result.wall_s < 3.0, result.wall_s

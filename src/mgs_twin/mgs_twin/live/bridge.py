@@ -162,7 +162,7 @@ from mgs_twin.wire.cdr import Codec
 from mgs_twin.guard import interrupt
 from mgs_twin.guard.shm import ros_context
 from mgs_twin.wire.conversions import PORTS, time_msg, time_ns
-from mgs_twin.lockstep.protocol import CONTROL_QOS, steady_clock
+from mgs_twin.lockstep.protocol import CONTROL_QOS, steady_clock, watch
 from mgs_twin.recording.recorder import RecorderNode
 from mgs_twin.lockstep.runtime import Twin
 from mgs_twin.rig.config import RigConfig, SignalConfig
@@ -1226,7 +1226,7 @@ def _run_live(config: RigConfig, *, bag_dir, record, duration_s, domain_id, wait
     if rig_thread:
         rig = RigThread(bridge)               # the rig's own thread (module docstring, "Threads")
     else:
-        executor.add_node(bridge)
+        watch(executor, bridge)
     twin = None
     try:
         speed, load = wait_for_rig(bridge, None if rig_thread else executor, wait_s, log)

@@ -42,7 +42,7 @@ from rclpy.task import Future
 
 from mgs_twin.guard import parent as _parent
 from mgs_twin.guard.shm import ros_context
-from mgs_twin.lockstep.protocol import steady_clock
+from mgs_twin.lockstep.protocol import steady_clock, watch
 from mgs_twin.lockstep.runtime import TwinSpec, make_participant_nodes
 
 NO_COORDINATOR_S = 60.0
@@ -125,7 +125,7 @@ def _participate(spec: TwinSpec, name: str) -> int:
 
         node.create_timer(0.2, watchdog, clock=steady_clock())
         ex = EventsExecutor(context=ctx)
-        ex.add_node(node)
+        watch(ex, node)
         batch_timer_threads()        # the DDS participant and its threads exist by now
         t0 = time.monotonic()
         while not node._started and not end.done():

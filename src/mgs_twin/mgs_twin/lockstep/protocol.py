@@ -67,19 +67,13 @@ CONTROL_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
                          reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
 
 
-def take_undelivered(node: Node, subscription, handler: Callable[[Any], None]) -> bool:
-    """Hand ``handler`` every message waiting in ``subscription``'s reader that the
-    executor has not delivered; True when one of them had waited more than 0.2 s (the
-    executor is not being told of this subscription's messages).
+def take_undelivered(node: Node, subscription) -> bool:
+    """Hand ``subscription``'s callback every message waiting in its reader that the
+    executor has not delivered, oldest first, up to the first one younger than 0.2 s;
+    True when one had waited longer (the executor is not being told of its messages).
 
-    The participants call it while they wait for a grant (before the run starts, and
-    when blocked on the horizon), and after such a miss every 5 ms: a fresh-clone CI run
-    stalled at t = 0 with one participant of the process reporting "waits for horizon"
-    for 3 s while the coordinator had granted, and re-granted every 0.5 s, to all the
-    others in the same process (its grant subscription's notifications never reached
-    the executor; ``tests/test_lockstep.py`` hides one from the executor and gets the
-    same stall without this).  A take beside the executor is safe: the executor's own
-    take then finds nothing.
+    A take beside the executor, in its thread, is safe: both take from the same queue,
+    in order, and the executor's own take then finds the next message or nothing.
     """
     late = False
     while True:
@@ -87,25 +81,54 @@ def take_undelivered(node: Node, subscription, handler: Callable[[Any], None]) -
         if got is None:
             return late
         waited_s = time.time() - got[1]["received_timestamp"] * 1e-9
-        if waited_s > 0.2:        # (a take that merely came before the executor's is not worth a word)
+        if waited_s > 0.2:
             if not late:
                 node.get_logger().warning(f"a message on {subscription.topic_name} waited {waited_s:.1f} s "
-                                          f"undelivered by the executor: taken (polled from now on)")
+                                          f"undelivered by the executor: taken (polled every 5 ms from now on)")
             late = True
-        handler(got[0])
+        subscription.callback(got[0])
+        if waited_s <= 0.2:
+            return late
 
 
-class GrantPoll:
-    """A participant's grant reader, polled beside the executor once the executor has
-    missed one of its messages (:func:`take_undelivered`)."""
+class DeliveryWatch:
+    """Every 0.25 s, what ``node``'s subscriptions hold that the executor has not delivered
+    (:func:`take_undelivered`); a subscription found with a late message is polled every
+    5 ms from then on.
 
-    def __init__(self, node: Node, subscription, handler: Callable[[Any], None]):
-        self.node, self.subscription, self.handler = node, subscription, handler
-        self.timer = None
+    Fresh-clone CI runs, twice: a stall at t = 0 with one participant of the process
+    reporting "waits for horizon" for 3 s while the coordinator had granted (and re-granted
+    every 0.5 s) to all the others in the process, and a set-point on /mgs/load/torque never
+    applied within 10 s; both are subscriptions whose notifications never reached the
+    EventsExecutor (``tests/test_lockstep.py`` hides one from the executor and gets the
+    first stall without this).  :func:`watch` puts one on every node of an executor.
+    """
 
-    def __call__(self) -> None:
-        if take_undelivered(self.node, self.subscription, self.handler) and self.timer is None:
-            self.timer = self.node.create_timer(0.005, self, clock=steady_clock())
+    def __init__(self, node: Node, period_s: float = 0.25):
+        self.node = node
+        self.missed: List[Any] = []
+        self._timer = node.create_timer(period_s, self.sweep, clock=steady_clock())
+        # made with the node's other entities (before it joins its executor), started on a miss
+        self._fast = node.create_timer(0.005, self.poll_missed, clock=steady_clock())
+        self._fast.cancel()
+
+    def sweep(self) -> None:
+        for sub in list(self.node.subscriptions):
+            if sub not in self.missed and take_undelivered(self.node, sub):
+                self.missed.append(sub)
+                self._fast.reset()
+
+    def poll_missed(self) -> None:
+        for sub in self.missed:
+            take_undelivered(self.node, sub)
+
+
+def watch(executor, node: Node) -> Node:
+    """``executor.add_node(node)``, with a :class:`DeliveryWatch` on ``node`` (every
+    EventsExecutor of the twin adds its nodes this way)."""
+    node._delivery_watch = DeliveryWatch(node)
+    executor.add_node(node)
+    return node
 
 
 def steady_clock() -> Clock:
@@ -224,7 +247,6 @@ class ParticipantNode(Node):
         self._gated: set = set()
         self._progress_pub = self.create_publisher(LockstepProgress, PROGRESS_TOPIC, CONTROL_QOS)
         self._grant_sub = self.create_subscription(LockstepGrant, GRANT_TOPIC, self._on_grant, CONTROL_QOS)
-        self._poll_grants = GrantPoll(self, self._grant_sub, self._on_grant)
         self._started = False
         self._failed = False
         self.last_grant_mono = time.monotonic()   # when the coordinator was last heard (a grant)
@@ -268,9 +290,6 @@ class ParticipantNode(Node):
         if self._started:
             self._ready_timer.cancel()
             return
-        self._poll_grants()
-        if self._started:
-            return
         if self.matched():
             self._report(ready=True)
 
@@ -279,10 +298,6 @@ class ParticipantNode(Node):
         if not self._started or self._failed or self.done.done():
             return
         if self.core.t_ns == self._idle_since_tick:
-            if self.core.t_ns + self.core.dt_ns > self.core.horizon_ns:
-                self._poll_grants()
-                if self.core.t_ns != self._idle_since_tick:
-                    return
             self._report(ready=True, force=True)
         self._idle_since_tick = self.core.t_ns
 
@@ -675,8 +690,7 @@ class ListenerNode(Node):
 
             self._subs[p] = self.create_subscription(spec.msg_type, spec.topic, on_msg, qos, raw=True)
         self._progress_pub = self.create_publisher(LockstepProgress, PROGRESS_TOPIC, CONTROL_QOS)
-        self._grant_sub = self.create_subscription(LockstepGrant, GRANT_TOPIC, self._on_grant, CONTROL_QOS)
-        self._poll_grants = GrantPoll(self, self._grant_sub, self._on_grant)
+        self.create_subscription(LockstepGrant, GRANT_TOPIC, self._on_grant, CONTROL_QOS)
         self._ready_timer = self.create_timer(0.02, self._announce_ready, clock=steady_clock())
         self._idle_at = -3
         self._idle_timer = self.create_timer(0.5, self._heartbeat, clock=steady_clock())
@@ -750,15 +764,12 @@ class ListenerNode(Node):
     def _announce_ready(self) -> None:
         if self._started:
             self._ready_timer.cancel()
-        else:
-            self._poll_grants()
-            if not self._started and self.matched():
-                self._report()
+        elif self.matched():
+            self._report()
 
     def _heartbeat(self) -> None:
         if self._started and not self.done.done():
             if self._progress == self._idle_at:
-                self._poll_grants()
                 self._report()
             self._idle_at = self._progress
 

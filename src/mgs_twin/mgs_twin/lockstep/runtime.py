@@ -22,7 +22,7 @@ import rclpy
 from rclpy.experimental import EventsExecutor
 
 from mgs_twin.lockstep.protocol import (DEFAULT_WINDOW_STEPS, CoordinatorNode, ListenerNode, LocalBus, ParticipantNode,
-                       RunResult)
+                       RunResult, watch)
 from mgs_twin.guard import interrupt
 from mgs_twin.guard.shm import ros_context
 from mgs_twin.guard.parent import PARENT_ENV
@@ -141,7 +141,7 @@ class Twin:
             [*spec.participants, *listeners], spec.scenario.step_ns, spec.scenario.duration_ns,
             namespace=spec.namespace, context=self.context, window_steps=spec.window_steps, **coordinator)
         for n in [*self.participants, self.coordinator, *self.extra]:
-            self.executor.add_node(n)
+            watch(self.executor, n)
 
     def run(self, timeout_s: Optional[float] = None) -> RunResult:
         """Spin until the coordinator ends the run (completed or failed)."""

@@ -209,7 +209,8 @@ def run_participant(model: Any, wiring: Optional[os.PathLike] = None, *,
         node = make_node(model, spec.scenario, ports, d["listeners"], namespace=spec.namespace,
                          context=ctx, window_steps=spec.window_steps)
         ex = EventsExecutor(context=ctx)
-        ex.add_node(node)
+        from mgs_twin.lockstep.protocol import watch
+        watch(ex, node)
         t0 = time.monotonic()
         while not node.done.done():
             ex.spin_once(timeout_sec=0.1)
