@@ -263,6 +263,15 @@ def test_cli_bad_rig_config_is_exit_2(tmp_path, capsys):
     assert "rig.yaml" in err and "signals.shaft" in err and "furlong/fortnight" in err
 
 
+def test_a_rig_known_only_from_its_recordings_is_refused_naming_what_live_needs(capsys):
+    # the shipped spectraquest config describes recordings (no live signals): it was KeyError: 'shaft'
+    # after waiting for the rig's topics
+    from mgs_twin.cli import main
+    assert main(["live", "--rig", "spectraquest", "--no-bag", "--duration", "1"]) == 2
+    err = capsys.readouterr().err
+    assert "known only from its recordings" in err and "spectraquest.yaml" in err and "mgs baseline learn" in err
+
+
 @pytest.mark.ros
 def test_topic_of_the_wrong_type_is_a_clear_error(domain_id):
     """The rig publishes /rig/encoder as std_msgs/Float64, the configuration says JointState."""

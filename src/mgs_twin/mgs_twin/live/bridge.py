@@ -1165,6 +1165,11 @@ def run_live(config: RigConfig, *, bag_dir: Optional[Path] = None, record: bool 
     ``mgs run`` (checked before anything starts)."""
     from mgs_twin.guard.domain_lock import describe_run, domain_lock
     from mgs_twin.guard.inputs import effective_domain
+    if not config.signals:
+        raise LiveError(f"rig {config.name!r} ({config.source}) is known only from its recordings: it gives no "
+                        f"'signals' (the live topics of its shaft, brake torque, vibration, ...), which mgs live "
+                        f"follows (ros2_ws/rigs/emulator.yaml documents them); its recordings are diagnosed with "
+                        f"mgs bag import, mgs baseline learn and mgs diagnose --baseline")
     if not (math.isfinite(rig_timeout_s) and rig_timeout_s > 0):
         raise LiveError(f"--rig-timeout {rig_timeout_s!r} s must be positive")
     if ros_args is not None and ros_args.namespace not in (None, "/mgs"):
