@@ -74,7 +74,10 @@ Mesh frequency f_m = z_p f_r,pinion; gear rate f_r,gear = f_r,pinion z_p/z_g;
 the pinion is on the motor shaft (f_r,motor = f_r,pinion, f_e = n_p f_r).
 
 Counters (cumulative, in every result): the stream counters of streams.py
-(prefixes ``vib_``, ``cur_``, ``shaft_``) and
+(prefixes ``vib_``, ``cur_``, ``shaft_``), which count what was pushed before the
+``poll`` that evaluated the result (a caller that polls after a batch of steps sees
+them ahead of one that polls every step; the rest of a result does not depend on
+when ``poll`` is called), and
 
 ``windows_evaluated``       windows returned with at least one subsystem evaluated
 ``windows_flagged``         windows with a subsystem not evaluated because a delivering
