@@ -5,7 +5,8 @@
 #   2. the tests marked `serial` (tests/conftest.py SERIAL_FILES: real time, wall-clock deadlines,
 #      their own pytest -n 2 or pip install), one at a time, with the machine to themselves.
 # MARK="not slow" narrows both phases (make test-fast). Exit status: the first failing phase's
-# (a phase that selects no test, pytest's 5, counts as passed).
+# (a phase that selects no test, pytest's 5, counts as passed). Each phase lists its 15 slowest
+# tests (the suite's budget is 15 minutes on a 2-core machine).
 set -uo pipefail
 cd "$(dirname "$0")/.."
 export ROS_LOG_DIR="${ROS_LOG_DIR:-$PWD/build/ros_log}"
@@ -13,8 +14,8 @@ PY=.venv/bin/python
 mark="${MARK:-}"
 and() { if [ -n "$mark" ]; then echo "($mark) and $1"; else echo "$1"; fi; }
 status=0
-"$PY" -m pytest -n 2 -m "$(and "not serial")" "$@"
+"$PY" -m pytest -n 2 -m "$(and "not serial")" --durations=15 "$@"
 rc=$?; [ $rc -eq 5 ] && rc=0; [ $rc -ne 0 ] && status=$rc
-"$PY" -m pytest -m "$(and "serial")" "$@"
+"$PY" -m pytest -m "$(and "serial")" --durations=15 "$@"
 rc=$?; [ $rc -eq 5 ] && rc=0; [ $rc -ne 0 ] && [ $status -eq 0 ] && status=$rc
 exit $status

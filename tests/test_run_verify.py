@@ -78,7 +78,7 @@ def test_ctrl_c_during_the_check_ends_it_at_once_and_the_bag_stays_whole(tmp_pat
     from mgs_twin.bag import info
     bag = tmp_path / "bag"
     env = dict(os.environ, PYTHONUNBUFFERED="1")
-    proc = subprocess.Popen([sys.executable, "-m", "mgs_twin.cli", "run", "--duration", "3", "--bag", str(bag),
+    proc = subprocess.Popen([sys.executable, "-m", "mgs_twin.cli", "run", "--duration", "1.5", "--bag", str(bag),
                              "--domain", str(domain_id)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             text=True, env=env)
     try:
@@ -98,4 +98,4 @@ def test_ctrl_c_during_the_check_ends_it_at_once_and_the_bag_stays_whole(tmp_pat
     assert rc == 130 and "mgs run: interrupted (Ctrl-C)" in err, (rc, err[-2000:])
     assert took < 5.0, took
     assert "Traceback" not in err, err[-2000:]
-    assert sum(info(bag).counts.values()) > 10_000           # the 3 s run, whole (12,111 messages)
+    assert sum(info(bag).counts.values()) > 6_000            # the 1.5 s run, whole (~6,060 messages)

@@ -26,6 +26,7 @@ Protocol (DESIGN.md, "Time and the lock-step protocol"):
 from __future__ import annotations
 
 import dataclasses
+import math
 import struct
 import time
 from collections import deque
@@ -67,34 +68,35 @@ CONTROL_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
                          reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
 
 
-def take_undelivered(node: Node, subscription) -> bool:
+def take_undelivered(subscription, late_before: float = 0.0) -> Optional[float]:
     """Hand ``subscription``'s callback every message waiting in its reader that the
-    executor has not delivered, oldest first, up to the first one younger than 0.2 s;
-    True when one had waited longer (the executor is not being told of its messages).
+    executor has not delivered, oldest first, up to the first one received at or after
+    ``late_before`` [s, time.time()]; returns how long the oldest one received before
+    ``late_before`` had waited [s], or None when there was none.
 
     A take beside the executor, in its thread, is safe: both take from the same queue,
     in order, and the executor's own take then finds the next message or nothing.
     """
-    late = False
+    late = None
     while True:
         got = subscription.handle.take_message(subscription.msg_type, subscription.raw)
         if got is None:
             return late
-        waited_s = time.time() - got[1]["received_timestamp"] * 1e-9
-        if waited_s > 0.2:
-            if not late:
-                node.get_logger().warning(f"a message on {subscription.topic_name} waited {waited_s:.1f} s "
-                                          f"undelivered by the executor: taken (polled every 5 ms from now on)")
-            late = True
+        received = got[1]["received_timestamp"] * 1e-9
+        if received < late_before and late is None:
+            late = time.time() - received
         subscription.callback(got[0])
-        if waited_s <= 0.2:
+        if received >= late_before:
             return late
 
 
 class DeliveryWatch:
     """Every 0.25 s, what ``node``'s subscriptions hold that the executor has not delivered
-    (:func:`take_undelivered`); a subscription found with a late message is polled every
-    5 ms from then on.
+    (:func:`take_undelivered`).  A message still there that had arrived before the previous
+    sweep, while the executor kept spinning (the sweeps came on time), is late: its
+    subscription is named in a warning and polled every 5 ms from then on.  (A test handle
+    that does not spin between its calls leaves messages waiting too; they are taken, in
+    order, without a word.)
 
     Fresh-clone CI runs, twice: a stall at t = 0 with one participant of the process
     reporting "waits for horizon" for 3 s while the coordinator had granted (and re-granted
@@ -106,21 +108,33 @@ class DeliveryWatch:
 
     def __init__(self, node: Node, period_s: float = 0.25):
         self.node = node
+        self.period_s = period_s
         self.missed: List[Any] = []
+        self._last = None                 # time.time() of the previous sweep
         self._timer = node.create_timer(period_s, self.sweep, clock=steady_clock())
         # made with the node's other entities (before it joins its executor), started on a miss
         self._fast = node.create_timer(0.005, self.poll_missed, clock=steady_clock())
         self._fast.cancel()
 
     def sweep(self) -> None:
+        now = time.time()
+        spinning = self._last is not None and now - self._last < 2.5 * self.period_s
+        before = self._last if spinning else 0.0
+        self._last = now
         for sub in list(self.node.subscriptions):
-            if sub not in self.missed and take_undelivered(self.node, sub):
+            if sub in self.missed:
+                continue
+            waited = take_undelivered(sub, before)
+            if waited is not None:
+                self.node.get_logger().warning(
+                    f"a message on {sub.topic_name} waited {waited:.2f} s undelivered by the executor "
+                    f"(spinning): taken, and the topic polled every 5 ms from now on")
                 self.missed.append(sub)
                 self._fast.reset()
 
     def poll_missed(self) -> None:
         for sub in self.missed:
-            take_undelivered(self.node, sub)
+            take_undelivered(sub, math.inf)           # all that is there
 
 
 def watch(executor, node: Node) -> Node:
