@@ -318,6 +318,8 @@ def _check_verdict(rep, no_verify: bool) -> None:
                 report = diagnose_bag(rep.bag_dir, figures=False, log=print, t_from=t_from or None)
         except (ValueError, BagError, OSError) as exc:
             why = f"the check could not be made: {exc}"
+        except Exception as exc:  # noqa: BLE001 - the run and its bag stand; the check is named
+            why = f"the check failed: {type(exc).__name__}: {exc} (please report it)"
         else:
             if report["run_verdict"]:
                 print(f"verdict (the twin's own healthy prediction): {_levels_line(report['run_verdict'], table)}")
