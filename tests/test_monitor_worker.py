@@ -161,5 +161,8 @@ def test_run_twin_with_the_worker_gives_the_windows_of_the_in_process_monitor(do
 
 def _without_stream_counters(w):
     import dataclasses
-    return dataclasses.replace(w, counters={k: v for k, v in w.counters.items()
-                                            if not k.startswith(("vib_", "cur_", "shaft_"))})
+
+    def drop(counters):
+        return {k: v for k, v in counters.items() if not k.startswith(("vib_", "cur_", "shaft_"))}
+    return dataclasses.replace(w, counters=drop(w.counters),
+                               diagnosis=dataclasses.replace(w.diagnosis, counters=drop(w.diagnosis.counters)))

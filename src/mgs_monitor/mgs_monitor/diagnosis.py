@@ -145,7 +145,7 @@ class Diagnosis:
     reasons : subsystem -> the reason in words (indicator, value, baseline,
         sigmas, ratio), plus "data" when the window's input had problems.
     crack_estimate : crack depth ratio [1] from the calibration curves, or None.
-    counters : the data-quality counters at the end of the window.
+    counters : the data-quality counters as of the poll that evaluated the window (monitor.py, "Counters").
     suspect : subsystem -> the shaft or gear whose fault evidence scores highest
         (:func:`suspect_of`), for a WARN or ERROR.
     crack_interval : (low, high) crack depth ratio [1] around ``crack_estimate``,
