@@ -12,7 +12,7 @@ os.environ.setdefault("ROS_LOG_DIR", os.path.join(os.path.dirname(__file__), "..
 #: emulator), assert wall-clock deadlines (a fault named within 5 s, a clock that never jumps
 #: more than 100 ms), time a node's steps, or start pytest -n 2 or a pip install themselves.
 SERIAL_FILES = frozenset({
-    "test_bringup.py", "test_deathsig.py", "test_foxglove.py", "test_harness.py", "test_install.py",
+    "test_bringup.py", "test_deathsig.py", "test_foxglove.py", "test_harness.py",
     "test_live.py", "test_live_bag.py", "test_live_from_bag.py", "test_live_rig_lost.py",
     "test_live_threads.py", "test_lockstep.py", "test_netns.py", "test_replay.py", "test_replay_acked.py",
     "test_runs_under_faults.py", "test_sim_time.py", "test_study_cluster.py",

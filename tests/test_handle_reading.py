@@ -33,11 +33,11 @@ def test_the_monitor_verdict_is_on_the_handle(mgs_twin):
 
 @pytest.mark.slow
 def test_the_verdict_against_the_twins_own_prediction_finds_a_crack_the_table_misses(mgs_twin):
-    # 50 % crack between the table's nodes (520 rpm, 1.8 N*m): inside the table's spread, widened by
+    # 50 % crack between the table's nodes (1333 rpm, 8.2 N*m): inside the table's spread, widened by
     # its interpolation error, the table says OK; the twin's healthy prediction at the measured
     # point says ERROR (mgs run's check: tests/test_run_verify.py)
-    twin = mgs_twin("default", duration_s=3.0, speed_rpm=520, load_nm=1.8, crack=0.5, record=False)
-    assert twin.verdict(3.0)["gear mesh"] == "OK"
+    twin = mgs_twin("default", duration_s=2.0, speed_rpm=1333, load_nm=8.2, crack=0.5, record=False)
+    assert twin.verdict(2.0)["gear mesh"] == "OK"
     windows = twin.diagnosis(reference="twin")
     assert [w["levels"]["gear mesh"] for w in windows][-3:] == ["ERROR"] * 3, windows
     assert twin.verdict(reference="twin")["gear mesh"] == "ERROR"

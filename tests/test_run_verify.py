@@ -4,7 +4,7 @@ The run's live verdict compares with the shipped healthy table, interpolated bet
 grid nodes. A healthy twin at 415 rpm, 2.33 N*m (between the 380/475 rpm and 1.25/2.5/3.75 N*m
 nodes) has mesh sidebands 10 dB above the mesh line (vib.ser_mesh1 9.0 against 0.47/0.29 at the
 nodes; docs/design.md, "The twin's own prediction checks the run's verdict") and the table says
-ERROR in every window; a 50 % crack at 520 rpm, 1.8 N*m sits inside the table's spread there
+ERROR in every window; a 50 % crack at 1333 rpm, 8.2 N*m sits inside the table's spread there
 (widened by its interpolation error) and the table says OK. The twin's own healthy prediction
 at the run's operating point (what ``mgs diagnose BAG`` uses) says OK and ERROR; ``mgs run``
 prints both, the check last, ending on one line with the run's verdict.
@@ -50,7 +50,8 @@ def test_a_healthy_run_the_table_calls_error_is_checked_ok_by_the_twins_own_pred
 
 def test_a_crack_the_table_misses_between_its_nodes_is_found_by_the_twins_own_prediction(tmp_path, capfd,
                                                                                          domain_id):
-    out, _ = _run(tmp_path, capfd, domain_id, "--speed", "520", "--load", "1.8", "--crack", "0.5", "--duration", "3")
+    # 1333 rpm, 8.2 N*m (also missed by the table at 520/1.8, 1111/3.3: docs/design.md); 2 s: 18 s in all
+    out, _ = _run(tmp_path, capfd, domain_id, "--speed", "1333", "--load", "8.2", "--crack", "0.5", "--duration", "2")
     table, checked = out.split(CHECK)
     assert _verdicts(table) == ["OK"], table[-2000:]
     assert _verdicts(checked) == ["ERROR"], checked
