@@ -127,6 +127,7 @@ class TwinHandle:
         self._tails: Dict[str, Any] = {}          # name -> recent output lines (mgs up streams them)
         self._beside: Dict[str, subprocess.Popen] = {}
         self.gateway = None
+        self._twin_references: List[Any] = []    # diagnosis(reference="twin"): one per operating point
         try:
             ns = namespace.strip("/") if isinstance(namespace, str) else ""
             if not ns or not all(part and (part[0].isalpha() or part[0] == "_")
@@ -620,7 +621,8 @@ class TwinHandle:
             from mgs_twin.diagnosis.twin_bag import diagnose_twin_windows
             ctx = TwinContext(step_us=int(round(self.scenario.step_ns / 1000)), controller=self.scenario.controller,
                               source="the twin under test")
-            res = diagnose_twin_windows(lambda: ((p, s, v) for s, _, p, v in msgs), ctx, noise, log=lambda _: None)
+            res = diagnose_twin_windows(lambda: ((p, s, v) for s, _, p, v in msgs), ctx, noise,
+                                        cache=self._twin_references, log=lambda _: None)
             return [result_to_dict(w) for w in res["windows"]]
         monitor = default_monitor(self.scenario.step_ns)
         for s, _, p, v in msgs:
