@@ -217,9 +217,11 @@ LEVEL_ORDER = {"OK": 0, "UNKNOWN": 1, "WARN": 2, "ERROR": 3}
 
 
 def is_steady(r: WindowResult) -> bool:
-    """A window at a steady operating point: valid and not transient (what a baseline
-    takes, and what a run's verdict counts)."""
-    return bool(r.valid) and not any(v.startswith("transient") for v in r.diagnosis.reasons.values())
+    """A window at a steady operating point: valid, not transient, and not the settling
+    window that ``mgs diagnose`` leaves undiagnosed after a transient (twin_bag; it is
+    UNKNOWN, and counted it outvoted the window after it: a 3 s run at 302.6 rpm read
+    UNKNOWN 1, OK 1, UNKNOWN).  What a baseline takes, and what a run's verdict counts."""
+    return bool(r.valid) and not any(v.startswith(("transient", "settling")) for v in r.diagnosis.reasons.values())
 
 
 def steady_windows(results: Sequence[WindowResult]) -> List[WindowResult]:

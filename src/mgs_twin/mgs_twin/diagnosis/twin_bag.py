@@ -52,7 +52,7 @@ from mgs_monitor.baseline import BaselineTable, load_baseline_table
 from mgs_monitor.diagnosis import ERROR, UNKNOWN, WARN, diagnose, fault_score
 from mgs_monitor.monitor import ConditionMonitor, MonitorParams, WindowResult
 
-from mgs_twin.diagnosis.monitoring import SensorNoise, feed, is_steady, twin_monitor_params
+from mgs_twin.diagnosis.monitoring import SensorNoise, feed, is_steady, steady_windows, twin_monitor_params
 from ..scenario import RPM_TO_RAD_S, ScenarioError, parse_scenario
 from .reference import (ReferenceSet, ReferenceSettings, TwinContext, TwinReference, build_twin_reference,
                         estimate_crack)
@@ -292,7 +292,7 @@ def window_dict(r: WindowResult, ref: Optional[TwinReference]) -> Dict[str, Any]
 
 def summary(windows: Sequence[WindowResult], cost: Dict[str, float]) -> Dict[str, Any]:
     """Counts per gear-mesh level over the steady windows, the suspect and the crack estimate."""
-    st = [r for r in windows if r.valid and not any(v.startswith("transient") for v in r.diagnosis.reasons.values())]
+    st = steady_windows(windows)
     counts = {lv: sum(r.diagnosis.levels.get(GEAR) == lv for r in st) for lv in ("OK", WARN, ERROR, UNKNOWN)}
     alarmed = [r for r in st if r.diagnosis.levels.get(GEAR) in (WARN, ERROR)]
     est = [r.diagnosis.crack_estimate for r in alarmed if r.diagnosis.crack_estimate is not None]
